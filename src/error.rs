@@ -1,0 +1,122 @@
+//! The one error type of the library.
+//!
+//! Every variant names what a user needs to fix the input: the file, the line and
+//! the field for parse errors, the option and the value for bad parameters.
+
+use std::path::{Path, PathBuf};
+
+/// Everything that can go wrong in cempack.
+#[derive(Debug, thiserror::Error)]
+pub enum Error {
+    /// A malformed input file: names the file, the 1-based line and the field.
+    #[error("{}:{line}: {field}: {message}", path.display())]
+    Parse {
+        /// The file (or `<input>` for an in-memory reader).
+        path: PathBuf,
+        /// 1-based line number (0 when the problem is the whole file).
+        line: usize,
+        /// The field or column that is wrong.
+        field: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// An I/O failure on a named file.
+    #[error("{}: {source}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The underlying error.
+        #[source]
+        source: std::io::Error,
+    },
+    /// A parameter out of its domain.
+    #[error("invalid {field}: {message}")]
+    Invalid {
+        /// The option or config key.
+        field: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// RSA could not place a particle.
+    #[error(
+        "could not place a particle of phase {phase} with diameter {diameter} voxels \
+         ({placed} of {count} in this class placed) after {tries} tries: solid fraction \
+         reached {reached:.4} of the target {target:.4}; lower the solid fraction, reduce \
+         the dispersion distance, or pass --allow-shortfall"
+    )]
+    Placement {
+        /// Phase name.
+        phase: String,
+        /// Diameter of the class in voxels.
+        diameter: u32,
+        /// Particles of the class already placed.
+        placed: usize,
+        /// Particles requested in the class.
+        count: usize,
+        /// Tries spent on the particle that failed.
+        tries: u64,
+        /// Solid fraction reached when it failed.
+        reached: f64,
+        /// The target solid fraction.
+        target: f64,
+    },
+}
+
+/// Shorthand for results of this crate.
+pub type Result<T, E = Error> = std::result::Result<T, E>;
+
+impl Error {
+    /// A parse error on an unnamed input; [`Error::in_file`] names the file later.
+    pub fn parse(line: usize, field: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Parse {
+            path: PathBuf::from("<input>"),
+            line,
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// A bad parameter.
+    pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
+        Error::Invalid {
+            field: field.into(),
+            message: message.into(),
+        }
+    }
+
+    /// An I/O error on `path`.
+    pub fn io(path: impl AsRef<Path>, source: std::io::Error) -> Self {
+        Error::Io {
+            path: path.as_ref().to_path_buf(),
+            source,
+        }
+    }
+
+    /// Attach a file name to a parse or I/O error that came from an unnamed reader.
+    pub fn in_file(self, file: impl AsRef<Path>) -> Self {
+        match self {
+            Error::Parse {
+                line,
+                field,
+                message,
+                ..
+            } => Error::Parse {
+                path: file.as_ref().to_path_buf(),
+                line,
+                field,
+                message,
+            },
+            Error::Io { source, .. } => Error::io(file, source),
+            other => other,
+        }
+    }
+}
+
+impl From<std::io::Error> for Error {
+    fn from(source: std::io::Error) -> Self {
+        Error::Io {
+            path: PathBuf::from("<input>"),
+            source,
+        }
+    }
+}

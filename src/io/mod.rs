@@ -1,0 +1,7 @@
+//! Readers and writers, one module per file format. Each module's doc describes its
+//! format; the full specification is in `formats/<name>.md`.
+
+pub mod atomic;
+pub mod particles;
+pub mod psd_table;
+pub mod vcctl;
