@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 mod analyze;
 mod generate;
 pub mod progress;
+pub mod psd_args;
 
 /// cempack: initial microstructures of fresh cement paste for VCCTL/CEMHYD3D,
 /// THAMES and lattice-Boltzmann codes.
