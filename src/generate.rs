@@ -1,1 +1,405 @@
-//! TODO
+//! The whole generation job: a mix and a target in, a placed microstructure and its
+//! summary out.
+//!
+//! [`plan`] turns the mix into voxel targets and particle counts per class (exact
+//! bookkeeping, see [`crate::psd::plan_counts`]); [`run`] places them by RSA;
+//! [`write_outputs`] writes `<name>.img`, `<name>.pimg`, `<name>.particles.csv` and
+//! `<name>.json` atomically.
+
+use crate::error::{Error, Result};
+use crate::grain::{Digitisation, GrainLibrary};
+use crate::image::{ParticleImage, PhaseImage};
+use crate::io::vcctl::{self, IdScheme, WriteOptions};
+use crate::lattice::Lattice;
+use crate::mix::{PhaseSpec, Target};
+use crate::phase;
+use crate::place::{self, ClassRequest, Placement, RsaParams};
+use crate::progress::Progress;
+use crate::psd::{plan_counts, ClassPlan};
+use crate::summary::{PhaseCount, PhasePsd, PsdClassRow, Summary, SCHEMA_VERSION};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+
+/// A fully resolved generation job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Job {
+    /// Solid phases (cement first), fractions of the solids summing to 1.
+    pub phases: Vec<PhaseSpec>,
+    /// What the user asked for.
+    pub target: Target,
+    /// The box (periodic in x, y, z).
+    pub lattice: Lattice,
+    /// How spheres become voxels.
+    pub digitisation: Digitisation,
+    /// RSA settings.
+    pub rsa: RsaParams,
+    /// Master seed.
+    pub seed: u64,
+}
+
+/// The plan of one phase.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhasePlan {
+    /// VCCTL id.
+    pub phase: phase::PhaseId,
+    /// Voxels to fill.
+    pub target_voxels: u64,
+    /// Particle counts per class, largest first, fines last.
+    pub classes: Vec<ClassPlan>,
+}
+
+/// The solid fraction the job's target means.
+///
+/// ```
+/// use cempack::generate::{solid_fraction_of, Job};
+/// # let job = cempack::generate::example_job([20, 20, 20], 0.4);
+/// assert!((solid_fraction_of(&job).unwrap() - 0.4425).abs() < 1e-4);
+/// ```
+pub fn solid_fraction_of(job: &Job) -> Result<f64> {
+    let mix: Vec<(f64, f64)> = job.phases.iter().map(|p| (p.fraction, p.density)).collect();
+    job.target.solid_fraction(&mix)
+}
+
+/// A pure-cement job on the built-in cement140 PSD (for examples and tests).
+///
+/// ```
+/// let job = cempack::generate::example_job([30, 30, 30], 0.5);
+/// assert_eq!(job.phases.len(), 1);
+/// ```
+pub fn example_job(dims: [usize; 3], wc: f64) -> Job {
+    Job {
+        phases: vec![PhaseSpec {
+            phase: phase::C3S,
+            fraction: 1.0,
+            density: 3.15,
+            psd: crate::psd::builtin("cement140").expect("built-in PSD"),
+            psd_label: "cement140".into(),
+        }],
+        target: Target::Wc(wc),
+        lattice: Lattice::periodic(dims, 1.0),
+        digitisation: Digitisation::Genmic,
+        rsa: RsaParams::default(),
+        seed: 1,
+    }
+}
+
+/// Voxel targets and particle counts of every phase.
+///
+/// Target voxels of a phase = round(fraction x solid fraction x box voxels).
+///
+/// ```
+/// let job = cempack::generate::example_job([40, 40, 40], 0.4);
+/// let lib = cempack::GrainLibrary::new();
+/// let plan = cempack::generate::plan(&job, &lib).unwrap();
+/// let placed: u64 = plan[0].classes.iter().map(|c| c.count as u64 * c.voxels_each as u64).sum();
+/// assert_eq!(placed, plan[0].target_voxels);
+/// ```
+pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
+    let solid = solid_fraction_of(job)?;
+    let total: f64 = job.phases.iter().map(|p| p.fraction).sum();
+    if (total - 1.0).abs() > 1e-9 {
+        return Err(Error::invalid(
+            "phase",
+            format!("solid phase fractions sum to {total}, not 1"),
+        ));
+    }
+    let n = job.lattice.len() as f64;
+    job.phases
+        .iter()
+        .map(|p| {
+            let target_voxels = (p.fraction * solid * n).round() as u64;
+            let classes = p.psd.classes(job.digitisation, job.lattice.resolution_um);
+            Ok(PhasePlan {
+                phase: p.phase,
+                target_voxels,
+                classes: plan_counts(&classes, job.digitisation, target_voxels, lib),
+            })
+        })
+        .collect()
+}
+
+/// A generated microstructure.
+#[derive(Debug, Clone)]
+pub struct Generated {
+    /// The job it came from.
+    pub job: Job,
+    /// Target solid fraction.
+    pub solid_fraction_target: f64,
+    /// The plan.
+    pub plan: Vec<PhasePlan>,
+    /// The images and the particle list.
+    pub placement: Placement,
+}
+
+/// Plan and place.
+///
+/// ```
+/// let job = cempack::generate::example_job([30, 30, 30], 0.5);
+/// let g = cempack::generate::run(&job, &cempack::progress::Silent).unwrap();
+/// assert!((g.placement.phases.solid_fraction() - g.solid_fraction_target).abs() < 1e-4);
+/// ```
+pub fn run(job: &Job, progress: &dyn Progress) -> Result<Generated> {
+    let lib = GrainLibrary::new();
+    let plan = plan(job, &lib)?;
+    let solid = solid_fraction_of(job)?;
+    let mut requests = Vec::new();
+    for p in &plan {
+        for c in &p.classes {
+            requests.push(ClassRequest {
+                phase: p.phase,
+                diameter: c.diameter,
+                count: c.count,
+            });
+        }
+    }
+    let mut rng = crate::rng::stream(job.seed, "rsa");
+    let placement = place::place(
+        job.lattice,
+        job.digitisation,
+        &lib,
+        &requests,
+        &job.rsa,
+        solid,
+        &mut rng,
+        progress,
+    )?;
+    Ok(Generated {
+        job: job.clone(),
+        solid_fraction_target: solid,
+        plan,
+        placement,
+    })
+}
+
+/// The largest particle id disrealnew can hold (16-bit signed).
+pub const DISREALNEW_MAX_ID: u32 = 32_767;
+
+/// Build the summary of a generated microstructure (counts taken from its images).
+///
+/// ```
+/// let job = cempack::generate::example_job([20, 20, 20], 0.5);
+/// let g = cempack::generate::run(&job, &cempack::progress::Silent).unwrap();
+/// let s = cempack::generate::summarize(&g, serde_json::json!({}), vec![], 0.0);
+/// assert_eq!(s.particles, g.placement.particles.len());
+/// ```
+pub fn summarize(
+    g: &Generated,
+    config: serde_json::Value,
+    outputs: Vec<String>,
+    wall_seconds: f64,
+) -> Summary {
+    let img = &g.placement.phases;
+    let counts = img.counts();
+    let n = img.voxels.len() as f64;
+    let phases = counts
+        .iter()
+        .enumerate()
+        .filter(|(id, &c)| c > 0 || *id == 0)
+        .map(|(id, &c)| PhaseCount {
+            id: id as u8,
+            name: phase::name(id as u8),
+            voxels: c,
+            volume_fraction: c as f64 / n,
+            target_voxels: g
+                .plan
+                .iter()
+                .find(|p| p.phase as usize == id)
+                .map(|p| p.target_voxels),
+        })
+        .collect();
+    let psd = g
+        .plan
+        .iter()
+        .zip(&g.job.phases)
+        .map(|(p, spec)| PhasePsd {
+            id: p.phase,
+            name: phase::name(p.phase),
+            psd: spec.psd_label.clone(),
+            solids_fraction: spec.fraction,
+            classes: p
+                .classes
+                .iter()
+                .map(|c| {
+                    let placed = g
+                        .placement
+                        .shortfalls
+                        .iter()
+                        .find(|s| s.phase == p.phase && s.diameter == c.diameter)
+                        .map(|s| s.placed)
+                        .unwrap_or(c.count);
+                    PsdClassRow {
+                        diameter_voxels: c.diameter,
+                        diameter_um: c.diameter as f64 * g.job.lattice.resolution_um,
+                        voxels_each: c.voxels_each,
+                        count: placed,
+                        requested_fraction: c.requested_fraction,
+                        achieved_fraction: if p.target_voxels > 0 {
+                            placed as f64 * c.voxels_each as f64 / p.target_voxels as f64
+                        } else {
+                            0.0
+                        },
+                    }
+                })
+                .collect(),
+        })
+        .collect();
+    let max_id = g.placement.particles_image.max_id();
+    let mut warnings = Vec::new();
+    if max_id > DISREALNEW_MAX_ID {
+        warnings.push(format!(
+            "the largest particle id is {max_id}, above 32,767: disrealnew keeps particle ids in 16 bits and would \
+             overflow; pass --fines-share-id to give the one-voxel fines of each phase one id"
+        ));
+    }
+    for s in &g.placement.shortfalls {
+        warnings.push(format!(
+            "shortfall: placed {} of {} particles of {} with diameter {} voxels ({} voxels missing)",
+            s.placed,
+            s.requested,
+            phase::name(s.phase),
+            s.diameter,
+            s.missing_voxels
+        ));
+    }
+    let solid = img.solid_fraction();
+    Summary {
+        schema_version: SCHEMA_VERSION,
+        cempack_version: crate::VERSION.to_string(),
+        seed: g.job.seed,
+        dims: g.job.lattice.dims,
+        resolution_um: g.job.lattice.resolution_um,
+        method: "rsa".into(),
+        config,
+        solid_fraction_target: g.solid_fraction_target,
+        solid_fraction: solid,
+        porosity: 1.0 - solid,
+        wc_ratio: crate::mix::wc_from_counts(&counts),
+        phases,
+        particles: g.placement.particles.len(),
+        max_particle_id: max_id,
+        psd,
+        shortfalls: g.placement.shortfalls.clone(),
+        warnings,
+        outputs,
+        wall_seconds,
+    }
+}
+
+/// How and where to write.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct OutputSpec {
+    /// Folder.
+    pub dir: PathBuf,
+    /// File stem.
+    pub name: String,
+    /// Voxel order and numbering.
+    pub write: WriteOptions,
+    /// Overwrite existing files.
+    pub force: bool,
+}
+
+impl OutputSpec {
+    /// The paths this spec writes: `.img`, `.pimg`, `.particles.csv`, `.json`.
+    ///
+    /// ```
+    /// let o = cempack::generate::OutputSpec { dir: "out".into(), name: "m".into(), write: Default::default(), force: false };
+    /// assert_eq!(o.paths()[0], std::path::PathBuf::from("out/m.img"));
+    /// ```
+    pub fn paths(&self) -> [PathBuf; 4] {
+        let p = |ext: &str| self.dir.join(format!("{}.{ext}", self.name));
+        [p("img"), p("pimg"), p("particles.csv"), p("json")]
+    }
+
+    /// Check before a long run that the outputs can be written: the folder is created
+    /// if missing, existing outputs are refused unless `force`.
+    ///
+    /// ```
+    /// let dir = std::env::temp_dir().join(format!("cempack-doc-check-{}", std::process::id()));
+    /// let o = cempack::generate::OutputSpec { dir: dir.clone(), name: "m".into(), write: Default::default(), force: false };
+    /// o.check().unwrap();
+    /// # std::fs::remove_dir_all(&dir).unwrap();
+    /// ```
+    pub fn check(&self) -> Result<()> {
+        if self.name.is_empty() || self.name.contains(['/', '\\']) {
+            return Err(Error::invalid(
+                "name",
+                format!("`{}` must be a plain file name", self.name),
+            ));
+        }
+        std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
+        if !self.force {
+            for p in self.paths() {
+                if p.exists() {
+                    return Err(Error::invalid(
+                        "out",
+                        format!(
+                            "{} exists; pass --force to overwrite or choose another --out/--name",
+                            p.display()
+                        ),
+                    ));
+                }
+            }
+        }
+        let probe = crate::io::atomic::temp_path(&self.dir.join(format!("{}.probe", self.name)));
+        std::fs::write(&probe, b"").map_err(|e| Error::io(&self.dir, e))?;
+        let _ = std::fs::remove_file(&probe);
+        Ok(())
+    }
+}
+
+/// The particle image as written: CEMHYD3D numbering when asked for.
+fn pimg_for(g: &Generated, write: WriteOptions) -> Result<std::borrow::Cow<'_, ParticleImage>> {
+    let pimg = &g.placement.particles_image;
+    if write.ids != IdScheme::Cemhyd3d {
+        return Ok(std::borrow::Cow::Borrowed(pimg));
+    }
+    let mut fine = vec![false; pimg.max_id() as usize + 1];
+    for p in &g.placement.particles {
+        if p.voxels == 1 {
+            fine[p.id as usize] = true;
+        }
+    }
+    Ok(std::borrow::Cow::Owned(vcctl::cemhyd3d_particle_ids(
+        pimg,
+        |id| fine[id as usize],
+    )?))
+}
+
+/// Write the images and the particle list (each atomically); with `threads > 1` the
+/// two images are written concurrently (same bytes either way). Returns the paths.
+pub fn write_images(g: &Generated, out: &OutputSpec, threads: usize) -> Result<Vec<PathBuf>> {
+    let [img_p, pimg_p, csv_p, _] = out.paths();
+    let pimg = pimg_for(g, out.write)?;
+    let write_img = |img: &PhaseImage| {
+        crate::io::atomic::write_file(&img_p, |w| vcctl::write_img(w, img, out.write))
+    };
+    let write_pimg = |p: &ParticleImage| {
+        crate::io::atomic::write_file(&pimg_p, |w| vcctl::write_pimg(w, p, out.write))
+    };
+    if threads > 1 {
+        std::thread::scope(|s| {
+            let h = s.spawn(|| write_pimg(&pimg));
+            let a = write_img(&g.placement.phases);
+            let b = h.join().expect("writer thread");
+            a.and(b)
+        })?;
+    } else {
+        write_img(&g.placement.phases)?;
+        write_pimg(&pimg)?;
+    }
+    crate::io::atomic::write_file(&csv_p, |w| {
+        crate::io::particles::write(w, &g.placement.particles)
+    })?;
+    Ok(vec![img_p, pimg_p, csv_p])
+}
+
+/// Write the summary JSON atomically.
+pub fn write_summary(path: &Path, s: &Summary) -> Result<()> {
+    crate::io::atomic::write_file(path, |w| {
+        serde_json::to_writer_pretty(&mut *w, s)
+            .map_err(|e| Error::invalid("summary", e.to_string()))?;
+        use std::io::Write;
+        writeln!(w)?;
+        Ok(())
+    })
+}

@@ -1,1 +1,384 @@
-//! TODO
+//! Random sequential addition (RSA) of digitised grains in a periodic box.
+//!
+//! Classes are placed largest first. For each particle a reference voxel is drawn
+//! uniformly; the particle is accepted when every voxel of its grain dilated by the
+//! dispersion distance (a sphere of diameter `d + 2 * dispersion`) is pore, else another
+//! position is drawn, up to `max_tries`. One-voxel fines go last, on pore voxels drawn
+//! without replacement. A particle that cannot be placed is an error naming its class
+//! and the solid fraction reached, unless shortfalls are allowed, in which case every
+//! missing particle is reported: nothing is dropped silently.
+
+use crate::error::{Error, Result};
+use crate::grain::{Digitisation, Grain, GrainLibrary};
+use crate::image::{ParticleImage, PhaseImage};
+use crate::lattice::Lattice;
+use crate::particle::Particle;
+use crate::phase::{self, PhaseId};
+use crate::progress::Progress;
+use crate::rng::Rng;
+use rand::Rng as _;
+use serde::{Deserialize, Serialize};
+use std::sync::Arc;
+
+/// RSA settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct RsaParams {
+    /// Minimum gap between grains in voxels (0, 1 or 2).
+    pub dispersion: u32,
+    /// Positions tried per particle before giving up.
+    pub max_tries: u64,
+    /// Report unplaced particles instead of failing.
+    pub allow_shortfall: bool,
+    /// Give all one-voxel fines of a phase one shared particle id.
+    pub fines_share_id: bool,
+}
+
+impl Default for RsaParams {
+    fn default() -> Self {
+        RsaParams {
+            dispersion: 0,
+            max_tries: 1_000_000,
+            allow_shortfall: false,
+            fines_share_id: false,
+        }
+    }
+}
+
+/// Particles of one phase and one size to place.
+#[derive(Debug, Clone)]
+pub struct ClassRequest {
+    /// VCCTL phase id.
+    pub phase: PhaseId,
+    /// Nominal diameter in voxels; 1 means one-voxel fines.
+    pub diameter: u32,
+    /// How many.
+    pub count: usize,
+}
+
+/// Particles that could not be placed.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Shortfall {
+    /// Phase id.
+    pub phase: PhaseId,
+    /// Class diameter in voxels.
+    pub diameter: u32,
+    /// Particles requested.
+    pub requested: usize,
+    /// Particles placed.
+    pub placed: usize,
+    /// Voxels missing.
+    pub missing_voxels: u64,
+}
+
+/// What RSA produced.
+#[derive(Debug, Clone)]
+pub struct Placement {
+    /// Phase ids.
+    pub phases: PhaseImage,
+    /// Particle ids (from 2).
+    pub particles_image: ParticleImage,
+    /// Every placed particle.
+    pub particles: Vec<Particle>,
+    /// Classes not fully placed (empty unless shortfalls are allowed).
+    pub shortfalls: Vec<Shortfall>,
+}
+
+/// Linear offsets of a grain in a lattice when no wrap is needed.
+struct Stamp {
+    grain: Arc<Grain>,
+    check: Arc<Grain>,
+    body_lin: Vec<isize>,
+    check_lin: Vec<isize>,
+}
+
+fn linear(l: &Lattice, offsets: &[[i32; 3]]) -> Vec<isize> {
+    let (ny, nz) = (l.dims[1] as isize, l.dims[2] as isize);
+    offsets
+        .iter()
+        .map(|o| (o[0] as isize * ny + o[1] as isize) * nz + o[2] as isize)
+        .collect()
+}
+
+/// Whether every voxel of `g` at reference `(x, y, z)` is free; `interior` says the
+/// bounding box needs no wrap, so the linear offsets apply.
+#[inline]
+fn fits(ids: &[u32], l: &Lattice, g: &Grain, lin: &[isize], p: [usize; 3]) -> bool {
+    let interior = (0..3).all(|a| {
+        p[a] as i64 + g.lo[a] as i64 >= 0 && p[a] as i64 + (g.hi[a] as i64) < l.dims[a] as i64
+    });
+    if interior {
+        let c = l.index(p[0], p[1], p[2]) as isize;
+        lin.iter().all(|&o| ids[(c + o) as usize] == 0)
+    } else {
+        g.body.iter().all(|o| {
+            let i = l
+                .index_wrapped([
+                    p[0] as i64 + o[0] as i64,
+                    p[1] as i64 + o[1] as i64,
+                    p[2] as i64 + o[2] as i64,
+                ])
+                .expect("periodic box");
+            ids[i] == 0
+        })
+    }
+}
+
+fn stamp(
+    ids: &mut [u32],
+    vox: &mut [u8],
+    l: &Lattice,
+    g: &Grain,
+    lin: &[isize],
+    p: [usize; 3],
+    id: u32,
+    ph: PhaseId,
+) {
+    let interior = (0..3).all(|a| {
+        p[a] as i64 + g.lo[a] as i64 >= 0 && p[a] as i64 + (g.hi[a] as i64) < l.dims[a] as i64
+    });
+    if interior {
+        let c = l.index(p[0], p[1], p[2]) as isize;
+        for &o in lin {
+            ids[(c + o) as usize] = id;
+            vox[(c + o) as usize] = ph;
+        }
+    } else {
+        for o in &g.body {
+            let i = l
+                .index_wrapped([
+                    p[0] as i64 + o[0] as i64,
+                    p[1] as i64 + o[1] as i64,
+                    p[2] as i64 + o[2] as i64,
+                ])
+                .expect("periodic box");
+            ids[i] = id;
+            vox[i] = ph;
+        }
+    }
+}
+
+/// Place `requests` by RSA in the periodic `lattice`.
+///
+/// Requests are sorted largest first (stable, so phases keep their given order within
+/// a size); diameter-1 requests are fines, placed last on random pore voxels.
+/// `target_solid` is only used for the error message when a particle cannot be placed.
+///
+/// ```
+/// use cempack::place::{place, ClassRequest, RsaParams};
+/// use cempack::{Digitisation, GrainLibrary, Lattice};
+/// let lib = GrainLibrary::new();
+/// let req = [ClassRequest { phase: 1, diameter: 5, count: 10 }, ClassRequest { phase: 1, diameter: 1, count: 30 }];
+/// let mut rng = cempack::rng::seeded(1);
+/// let p = place(Lattice::periodic([20, 20, 20], 1.0), Digitisation::Genmic, &lib, &req,
+///               &RsaParams::default(), 0.1, &mut rng, &cempack::progress::Silent).unwrap();
+/// assert_eq!(p.particles.len(), 40);
+/// assert_eq!(p.phases.voxels.iter().filter(|&&v| v == 1).count(), 10 * 81 + 30);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn place(
+    lattice: Lattice,
+    rule: Digitisation,
+    lib: &GrainLibrary,
+    requests: &[ClassRequest],
+    params: &RsaParams,
+    target_solid: f64,
+    rng: &mut Rng,
+    progress: &dyn Progress,
+) -> Result<Placement> {
+    if params.dispersion > 2 {
+        return Err(Error::invalid(
+            "dispersion",
+            format!("must be 0, 1 or 2 voxels, got {}", params.dispersion),
+        ));
+    }
+    let n = lattice.len();
+    let mut ids = vec![0u32; n];
+    let mut vox = vec![0u8; n];
+    let mut particles = Vec::new();
+    let mut shortfalls = Vec::new();
+    let mut next_id = 2u32;
+    let mut solid: u64 = 0;
+    let mut order: Vec<&ClassRequest> = requests.iter().filter(|r| r.count > 0).collect();
+    order.sort_by(|a, b| b.diameter.cmp(&a.diameter));
+    let total: u64 = order.iter().map(|r| r.count as u64).sum();
+    let mut done: u64 = 0;
+    let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u32;
+    for req in order.iter().filter(|r| r.diameter > 1) {
+        let size = rule.size_for_diameter(req.diameter).ok_or_else(|| {
+            Error::invalid("psd", format!("diameter {} has no grain", req.diameter))
+        })?;
+        let grain = lib.get(rule, size);
+        let extent = (0..3)
+            .map(|a| (grain.hi[a] - grain.lo[a] + 1) as u32)
+            .max()
+            .unwrap_or(0);
+        if extent > min_dim {
+            return Err(Error::invalid(
+                "size",
+                format!(
+                    "a particle of diameter {} voxels ({} um, phase {}) is larger than the box's smallest edge of {} voxels",
+                    req.diameter,
+                    req.diameter as f64 * lattice.resolution_um,
+                    phase::name(req.phase),
+                    min_dim
+                ),
+            ));
+        }
+        let check = if params.dispersion == 0 {
+            grain.clone()
+        } else {
+            let grown = match rule {
+                Digitisation::Paper => size + params.dispersion,
+                Digitisation::Genmic => size + 2 * params.dispersion,
+            };
+            lib.get(rule, grown)
+        };
+        let st = Stamp {
+            body_lin: linear(&lattice, &grain.body),
+            check_lin: linear(&lattice, &check.body),
+            grain,
+            check,
+        };
+        let voxels_each = st.grain.volume() as u32;
+        for k in 0..req.count {
+            let mut tries = 0u64;
+            let mut placed = None;
+            while tries < params.max_tries {
+                tries += 1;
+                let p = [
+                    rng.random_range(0..lattice.dims[0]),
+                    rng.random_range(0..lattice.dims[1]),
+                    rng.random_range(0..lattice.dims[2]),
+                ];
+                if fits(&ids, &lattice, &st.check, &st.check_lin, p) {
+                    placed = Some(p);
+                    break;
+                }
+            }
+            match placed {
+                Some(p) => {
+                    stamp(
+                        &mut ids,
+                        &mut vox,
+                        &lattice,
+                        &st.grain,
+                        &st.body_lin,
+                        p,
+                        next_id,
+                        req.phase,
+                    );
+                    let c = st.grain.centre;
+                    particles.push(Particle {
+                        id: next_id,
+                        phase: req.phase,
+                        centre: [p[0] as f64 + c[0], p[1] as f64 + c[1], p[2] as f64 + c[2]],
+                        diameter: req.diameter,
+                        voxels: voxels_each,
+                    });
+                    next_id += 1;
+                    solid += voxels_each as u64;
+                }
+                None if params.allow_shortfall => {
+                    shortfalls.push(Shortfall {
+                        phase: req.phase,
+                        diameter: req.diameter,
+                        requested: req.count,
+                        placed: k,
+                        missing_voxels: (req.count - k) as u64 * voxels_each as u64,
+                    });
+                    done += (req.count - k) as u64;
+                    break;
+                }
+                None => {
+                    return Err(Error::Placement {
+                        phase: phase::name(req.phase),
+                        diameter: req.diameter,
+                        placed: k,
+                        count: req.count,
+                        tries,
+                        reached: solid as f64 / n as f64,
+                        target: target_solid,
+                    })
+                }
+            }
+            done += 1;
+            if done % 256 == 0 {
+                progress.update("rsa", done, total, &format!("d={} voxels", req.diameter));
+            }
+        }
+    }
+    // One-voxel fines on random pore voxels, drawn without replacement.
+    let fines: Vec<&ClassRequest> = order.iter().copied().filter(|r| r.diameter <= 1).collect();
+    let want: usize = fines.iter().map(|r| r.count).sum();
+    if want > 0 {
+        let mut pores: Vec<u32> = (0..n as u32).filter(|&i| ids[i as usize] == 0).collect();
+        if want > pores.len() {
+            if !params.allow_shortfall {
+                return Err(Error::Placement {
+                    phase: phase::name(fines[0].phase),
+                    diameter: 1,
+                    placed: 0,
+                    count: want,
+                    tries: 0,
+                    reached: solid as f64 / n as f64,
+                    target: target_solid,
+                });
+            }
+        }
+        let mut taken = 0usize;
+        for req in fines {
+            let shared = next_id;
+            let mut placed = 0usize;
+            for _ in 0..req.count {
+                if taken >= pores.len() {
+                    break;
+                }
+                let j = rng.random_range(taken..pores.len());
+                pores.swap(taken, j);
+                let i = pores[taken] as usize;
+                taken += 1;
+                let id = if params.fines_share_id {
+                    shared
+                } else {
+                    next_id
+                };
+                ids[i] = id;
+                vox[i] = req.phase;
+                let [x, y, z] = lattice.coords(i);
+                particles.push(Particle {
+                    id,
+                    phase: req.phase,
+                    centre: [x as f64, y as f64, z as f64],
+                    diameter: 1,
+                    voxels: 1,
+                });
+                if !params.fines_share_id {
+                    next_id += 1;
+                }
+                placed += 1;
+            }
+            if params.fines_share_id && placed > 0 {
+                next_id += 1;
+            }
+            if placed < req.count {
+                shortfalls.push(Shortfall {
+                    phase: req.phase,
+                    diameter: 1,
+                    requested: req.count,
+                    placed,
+                    missing_voxels: (req.count - placed) as u64,
+                });
+            }
+        }
+    }
+    progress.update("rsa", total, total, "done");
+    Ok(Placement {
+        phases: PhaseImage {
+            lattice,
+            voxels: vox,
+        },
+        particles_image: ParticleImage { lattice, ids },
+        particles,
+        shortfalls,
+    })
+}

@@ -1,1 +1,99 @@
-//! TODO
+//! The run summary `<name>.json`. Specification: `formats/summary-json.md`.
+
+use crate::phase::PhaseId;
+use crate::place::Shortfall;
+use serde::{Deserialize, Serialize};
+
+/// Version of the summary layout; bumped on any incompatible change.
+pub const SCHEMA_VERSION: u32 = 1;
+
+/// Voxels of one phase in the written image.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhaseCount {
+    /// VCCTL id.
+    pub id: PhaseId,
+    /// VCCTL name.
+    pub name: String,
+    /// Voxels holding it, counted from the image.
+    pub voxels: u64,
+    /// Fraction of the box.
+    pub volume_fraction: f64,
+    /// Voxels the plan asked for (absent for pore).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub target_voxels: Option<u64>,
+}
+
+/// Requested vs achieved PSD of one class.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PsdClassRow {
+    /// Nominal diameter in voxels (1 = one-voxel fines).
+    pub diameter_voxels: u32,
+    /// Nominal diameter in um.
+    pub diameter_um: f64,
+    /// Voxels of one grain.
+    pub voxels_each: u32,
+    /// Particles placed.
+    pub count: usize,
+    /// Volume fraction of the phase requested.
+    pub requested_fraction: f64,
+    /// Volume fraction of the phase achieved (from counts and digitised volumes).
+    pub achieved_fraction: f64,
+}
+
+/// The PSD of one phase, requested vs achieved.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PhasePsd {
+    /// VCCTL id.
+    pub id: PhaseId,
+    /// VCCTL name.
+    pub name: String,
+    /// Where the PSD came from.
+    pub psd: String,
+    /// Volume fraction of the solids requested.
+    pub solids_fraction: f64,
+    /// Classes, largest first.
+    pub classes: Vec<PsdClassRow>,
+}
+
+/// Everything `<name>.json` holds.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Summary {
+    /// [`SCHEMA_VERSION`].
+    pub schema_version: u32,
+    /// The cempack version that wrote it.
+    pub cempack_version: String,
+    /// The master seed.
+    pub seed: u64,
+    /// Voxels along x, y, z.
+    pub dims: [usize; 3],
+    /// Micrometres per voxel.
+    pub resolution_um: f64,
+    /// `rsa` (and, with the packing engine, `pack`).
+    pub method: String,
+    /// The resolved configuration (every option, defaults filled in).
+    pub config: serde_json::Value,
+    /// Target solid volume fraction.
+    pub solid_fraction_target: f64,
+    /// Solid volume fraction counted from the written phase image.
+    pub solid_fraction: f64,
+    /// Pore volume fraction counted from the written phase image.
+    pub porosity: f64,
+    /// Water/solids mass ratio achieved (pore voxels as water).
+    pub wc_ratio: f64,
+    /// Voxels per phase, counted from the image.
+    pub phases: Vec<PhaseCount>,
+    /// Particles placed (one-voxel fines included).
+    pub particles: usize,
+    /// The largest particle id in the particle image.
+    pub max_particle_id: u32,
+    /// Requested vs achieved PSD per phase.
+    pub psd: Vec<PhasePsd>,
+    /// Particles that could not be placed (only with `--allow-shortfall`).
+    pub shortfalls: Vec<Shortfall>,
+    /// Things the user should know.
+    pub warnings: Vec<String>,
+    /// Files written.
+    pub outputs: Vec<String>,
+    /// Wall-clock seconds of the run.
+    pub wall_seconds: f64,
+}

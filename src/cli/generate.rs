@@ -1,10 +1,378 @@
-//! `cempack generate`.
-use clap::Args;
+//! `cempack generate`: PSD and w/c in, `.img`, `.pimg`, particle list and summary out.
+
+use super::config_file;
+use super::progress::Bar;
+use super::psd_args::PsdArgs;
+use anyhow::{bail, Context};
+use cempack::generate::{self, Job, OutputSpec};
+use cempack::grain::Digitisation;
+use cempack::io::vcctl::{IdScheme, VoxelOrder, WriteOptions};
+use cempack::mix::{parse_phase_arg, PhaseSpec, Target};
+use cempack::place::RsaParams;
+use cempack::{phase, Lattice};
+use clap::{Args, CommandFactory, Parser, ValueEnum};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Voxel order of written images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OrderArg {
+    /// x outermost, z fastest (VCCTL 7.0, current disrealnew).
+    ZFastest,
+    /// x fastest (older VCCTL tools, CEMHYD3D 3.0's generator).
+    XFastest,
+}
+
+/// Numbering of written images.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum IdsArg {
+    /// VCCTL 7.0 phase ids, 7.0 header, particle ids from 2.
+    Vcctl,
+    /// CEMHYD3D 3.0 phase ids, no header, 100^3 only, fines id 0, particles from 100.
+    Cemhyd3d,
+}
+
+/// Placement method.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum MethodArg {
+    /// Random sequential addition in a periodic box (genmic's method).
+    Rsa,
+}
 
 /// Options of `cempack generate`.
-#[derive(Debug, Args)]
-pub struct GenerateArgs {}
+#[derive(Debug, Clone, Args, serde::Serialize)]
+#[command(args_override_self = true)]
+pub struct GenerateArgs {
+    #[command(flatten)]
+    #[serde(flatten)]
+    pub psd: PsdArgs,
+    /// Water/solids mass ratio [default: 0.40 when no target is given].
+    #[arg(long, value_name = "W", group = "target")]
+    pub wc: Option<f64>,
+    /// Solid volume fraction of the box instead of --wc.
+    #[arg(long, value_name = "S", group = "target")]
+    pub solid_fraction: Option<f64>,
+    /// Porosity (pore volume fraction) instead of --wc.
+    #[arg(long, value_name = "P", group = "target")]
+    pub porosity: Option<f64>,
+    /// Another solid phase, NAME:FRACTION[:PSD]: volume fraction of the solids, PSD a
+    /// file or built-in name (default: the cement's). Repeatable. Names: gypsum,
+    /// hemihydrate, anhydrite, silica-fume, inert, slag, fly-ash, caco3, free-lime.
+    #[arg(long, value_name = "NAME:FRACTION[:PSD]")]
+    pub phase: Vec<String>,
+    /// Box size: N (a cube) or NXxNYxNZ, in voxels.
+    #[arg(long, value_name = "N|NXxNYxNZ", default_value = "100")]
+    pub size: String,
+    /// Micrometres per voxel.
+    #[arg(long, value_name = "UM", default_value_t = 1.0)]
+    pub resolution: f64,
+    /// Sphere digitisation: genmic (integer diameters, as VCCTL) or paper (Eq. 1, radii).
+    #[arg(long, value_enum, default_value_t = DigitisationArg::Genmic)]
+    pub digitisation: DigitisationArg,
+    /// Placement method.
+    #[arg(long, value_enum, default_value_t = MethodArg::Rsa)]
+    pub method: MethodArg,
+    /// Minimum gap between particles in voxels (0-2).
+    #[arg(long, value_name = "VOXELS", default_value_t = 0)]
+    pub dispersion: u32,
+    /// Positions tried per particle before RSA gives up.
+    #[arg(long, value_name = "N", default_value_t = 1_000_000)]
+    pub max_tries: u64,
+    /// Report particles RSA cannot place in the summary instead of failing.
+    #[arg(long)]
+    pub allow_shortfall: bool,
+    /// Give all one-voxel fines of a phase one particle id (keeps ids <= 32,767 for disrealnew).
+    #[arg(long)]
+    pub fines_share_id: bool,
+    /// Voxel order of the written images.
+    #[arg(long, value_enum, default_value_t = OrderArg::ZFastest)]
+    pub order: OrderArg,
+    /// Phase and particle numbering of the written images.
+    #[arg(long, value_enum, default_value_t = IdsArg::Vcctl)]
+    pub ids: IdsArg,
+    /// Master seed (recorded in the summary).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Output folder.
+    #[arg(long, value_name = "DIR", default_value = "cempack-out")]
+    pub out: PathBuf,
+    /// Stem of the output files.
+    #[arg(long, default_value = "microstructure")]
+    pub name: String,
+    /// TOML file setting any of these options (keys are the flags without dashes);
+    /// flags on the command line override it.
+    #[arg(long, value_name = "FILE.toml")]
+    #[serde(skip)]
+    pub config: Option<PathBuf>,
+    /// Worker threads (RSA itself is sequential; the outputs are the same for any count).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
+    /// Overwrite existing outputs.
+    #[arg(long)]
+    #[serde(skip)]
+    pub force: bool,
+    /// Print the plan (voxel targets, particle counts, memory) and write nothing.
+    #[arg(long)]
+    #[serde(skip)]
+    pub dry_run: bool,
+    /// Print the summary JSON on stdout.
+    #[arg(long)]
+    #[serde(skip)]
+    pub json: bool,
+    /// No progress bar.
+    #[arg(long, short)]
+    #[serde(skip)]
+    pub quiet: bool,
+}
 
-pub fn run(_a: GenerateArgs) -> anyhow::Result<()> {
-    anyhow::bail!("generate: not yet implemented")
+/// Digitisation rule.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum DigitisationArg {
+    /// Integer diameters, even ones centred half a voxel off (VCCTL genmic).
+    Genmic,
+    /// X^2+Y^2+Z^2 <= r^2 with integer radius (the paper's Eq. 1).
+    Paper,
+}
+
+#[derive(Parser)]
+#[command(name = "generate")]
+struct Reparse {
+    #[command(flatten)]
+    args: GenerateArgs,
+}
+
+/// Parse `N` or `NXxNYxNZ`.
+pub fn parse_size(s: &str) -> anyhow::Result<[usize; 3]> {
+    let parts: Vec<&str> = s.split(['x', 'X']).collect();
+    let nums: Vec<usize> = parts
+        .iter()
+        .map(|p| p.trim().parse::<usize>().ok().filter(|&n| n > 0))
+        .collect::<Option<Vec<_>>>()
+        .with_context(|| {
+            format!("invalid --size `{s}`: expected N or NXxNYxNZ with positive integers")
+        })?;
+    match nums.as_slice() {
+        [n] => Ok([*n; 3]),
+        [a, b, c] => Ok([*a, *b, *c]),
+        _ => bail!("invalid --size `{s}`: expected N or NXxNYxNZ"),
+    }
+}
+
+/// Apply `--config`: re-parse with the file's arguments before the command line's.
+fn with_config(a: GenerateArgs) -> anyhow::Result<(GenerateArgs, Option<PathBuf>)> {
+    let Some(cfg) = a.config.clone() else {
+        return Ok((a, None));
+    };
+    let known = config_file::long_flags(&Reparse::command());
+    let mut argv = vec!["generate".to_string()];
+    argv.extend(config_file::to_args(&cfg, &known)?);
+    let cli: Vec<String> = std::env::args().collect();
+    let pos = cli
+        .iter()
+        .position(|s| s == "generate")
+        .map(|p| p + 1)
+        .unwrap_or(cli.len());
+    argv.extend(cli[pos..].iter().cloned());
+    let merged =
+        Reparse::try_parse_from(argv).map_err(|e| anyhow::anyhow!("{}: {e}", cfg.display()))?;
+    let base = cfg.parent().map(Path::to_path_buf);
+    Ok((merged.args, base))
+}
+
+/// Build the library job from the options.
+pub fn job_from(a: &GenerateArgs, base: Option<&Path>) -> anyhow::Result<Job> {
+    let dims = parse_size(&a.size)?;
+    if !(a.resolution.is_finite() && a.resolution > 0.0) {
+        bail!(
+            "invalid --resolution {}: must be a positive number of um per voxel",
+            a.resolution
+        );
+    }
+    let max_um = dims.iter().copied().min().unwrap_or(1) as f64 * a.resolution * 4.0;
+    let rule = match a.digitisation {
+        DigitisationArg::Genmic => Digitisation::Genmic,
+        DigitisationArg::Paper => Digitisation::Paper,
+    };
+    let cement_psd = a.psd.resolve(a.resolution, max_um, "cement140", base)?;
+    let mut phases = vec![PhaseSpec {
+        phase: phase::C3S,
+        fraction: 1.0,
+        density: phase::info(phase::C3S).map(|p| p.density).unwrap_or(3.15),
+        psd: cement_psd.clone(),
+        psd_label: a.psd.label(),
+    }];
+    for s in &a.phase {
+        let (id, f, psd_name) = parse_phase_arg(s)?;
+        if phases.iter().any(|p| p.phase == id) {
+            bail!("invalid --phase `{s}`: {} is given twice", phase::name(id));
+        }
+        let psd = if psd_name == "cement" {
+            cement_psd.clone()
+        } else {
+            PsdArgs {
+                psd: Some(psd_name.clone()),
+                ..Default::default()
+            }
+            .resolve(a.resolution, max_um, "cement140", base)?
+        };
+        phases[0].fraction -= f;
+        phases.push(PhaseSpec {
+            phase: id,
+            fraction: f,
+            density: phase::info(id).map(|p| p.density).unwrap_or(2.65),
+            psd,
+            psd_label: psd_name,
+        });
+    }
+    if phases[0].fraction <= 0.0 {
+        bail!(
+            "invalid --phase: the other phases take {:.4} of the solids, leaving no cement",
+            1.0 - phases[0].fraction
+        );
+    }
+    let target = match (a.wc, a.solid_fraction, a.porosity) {
+        (Some(w), _, _) => Target::Wc(w),
+        (_, Some(s), _) => Target::SolidFraction(s),
+        (_, _, Some(p)) => Target::Porosity(p),
+        _ => Target::Wc(0.40),
+    };
+    if a.threads == 0 {
+        bail!("invalid --threads 0: must be at least 1");
+    }
+    Ok(Job {
+        phases,
+        target,
+        lattice: Lattice::periodic(dims, a.resolution),
+        digitisation: rule,
+        rsa: RsaParams {
+            dispersion: a.dispersion,
+            max_tries: a.max_tries,
+            allow_shortfall: a.allow_shortfall,
+            fines_share_id: a.fines_share_id,
+        },
+        seed: a.seed,
+    })
+}
+
+/// The resolved options as recorded in the summary.
+fn resolved_config(a: &GenerateArgs, job: &Job) -> serde_json::Value {
+    let mut v = serde_json::to_value(a).unwrap_or_default();
+    if let Some(m) = v.as_object_mut() {
+        if a.psd.is_empty() {
+            m.insert("psd".into(), "cement140".into());
+        }
+        if a.wc.is_none() && a.solid_fraction.is_none() && a.porosity.is_none() {
+            m.insert("wc".into(), 0.40.into());
+        }
+        m.insert("dims".into(), serde_json::json!(job.lattice.dims));
+        m.retain(|_, v| !v.is_null());
+    }
+    v
+}
+
+pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
+    let start = Instant::now();
+    let (a, base) = with_config(a)?;
+    let job = job_from(&a, base.as_deref())?;
+    let out = OutputSpec {
+        dir: a.out.clone(),
+        name: a.name.clone(),
+        write: WriteOptions {
+            order: match a.order {
+                OrderArg::ZFastest => VoxelOrder::ZFastest,
+                OrderArg::XFastest => VoxelOrder::XFastest,
+            },
+            ids: match a.ids {
+                IdsArg::Vcctl => IdScheme::Vcctl,
+                IdsArg::Cemhyd3d => IdScheme::Cemhyd3d,
+            },
+        },
+        force: a.force,
+    };
+    if out.write.ids == IdScheme::Cemhyd3d && job.lattice.dims != [100, 100, 100] {
+        bail!("--ids cemhyd3d needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images");
+    }
+    if a.dry_run {
+        return dry_run(&job);
+    }
+    out.check()?;
+    let bar = Bar::new(a.quiet || a.json);
+    let g = generate::run(&job, &bar);
+    bar.finish();
+    let g = g?;
+    let mut paths: Vec<String> = generate::write_images(&g, &out, a.threads)?
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    let json_path = out.paths()[3].clone();
+    paths.push(json_path.display().to_string());
+    let summary = generate::summarize(
+        &g,
+        resolved_config(&a, &job),
+        paths,
+        start.elapsed().as_secs_f64(),
+    );
+    generate::write_summary(&json_path, &summary)?;
+    for w in &summary.warnings {
+        eprintln!("warning: {w}");
+    }
+    if a.json {
+        println!("{}", serde_json::to_string_pretty(&summary)?);
+    } else if !a.quiet {
+        eprintln!(
+            "wrote {} ({}x{}x{}, solid fraction {:.4}, w/c {:.3}, {} particles, seed {}) in {:.2} s",
+            out.dir.join(&out.name).display(),
+            job.lattice.dims[0],
+            job.lattice.dims[1],
+            job.lattice.dims[2],
+            summary.solid_fraction,
+            summary.wc_ratio,
+            summary.particles,
+            job.seed,
+            summary.wall_seconds
+        );
+    }
+    Ok(())
+}
+
+fn dry_run(job: &Job) -> anyhow::Result<()> {
+    let lib = cempack::GrainLibrary::new();
+    let plan = generate::plan(job, &lib)?;
+    let solid = generate::solid_fraction_of(job)?;
+    let n = job.lattice.len();
+    println!(
+        "box {}x{}x{} at {} um/voxel ({} voxels), solid fraction target {:.4}",
+        job.lattice.dims[0],
+        job.lattice.dims[1],
+        job.lattice.dims[2],
+        job.lattice.resolution_um,
+        n,
+        solid
+    );
+    let mut particles = 0usize;
+    for p in &plan {
+        println!(
+            "phase {} ({}): {} voxels",
+            p.phase,
+            phase::name(p.phase),
+            p.target_voxels
+        );
+        for c in &p.classes {
+            particles += c.count;
+            println!(
+                "  d={:>3} voxels  {:>8} particles x {:>7} voxels  requested {:.4}  achieved {:.4}",
+                c.diameter, c.count, c.voxels_each, c.requested_fraction, c.achieved_fraction
+            );
+        }
+    }
+    let bytes = n as u64 * 5 + particles as u64 * 48;
+    println!(
+        "{particles} particles; estimated peak memory {:.0} MB (phase + particle images, particle list)",
+        bytes as f64 / 1e6 + 8.0
+    );
+    Ok(())
 }

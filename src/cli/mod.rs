@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 
 mod analyze;
+mod config_file;
 mod generate;
 pub mod progress;
 pub mod psd_args;

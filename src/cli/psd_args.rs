@@ -51,14 +51,6 @@ impl PsdArgs {
         self.psd.is_none() && self.psd_model.is_none()
     }
 
-    /// Fill options missing here from `other` (flags override a config file).
-    pub fn or(self, other: &PsdArgs) -> PsdArgs {
-        if !self.is_empty() {
-            return self;
-        }
-        other.clone()
-    }
-
     /// A human-readable label for summaries.
     pub fn label(&self) -> String {
         match (&self.psd, self.psd_model) {
