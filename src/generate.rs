@@ -35,6 +35,9 @@ pub struct Job {
     pub rsa: RsaParams,
     /// Master seed.
     pub seed: u64,
+    /// Fold every PSD's volume above this diameter (um) into that diameter.
+    #[serde(default)]
+    pub max_diameter_um: Option<f64>,
 }
 
 /// The plan of one phase.
@@ -46,6 +49,8 @@ pub struct PhasePlan {
     pub target_voxels: u64,
     /// Particle counts per class, largest first, fines last.
     pub classes: Vec<ClassPlan>,
+    /// Volume fraction of the phase moved down to `max_diameter_um`.
+    pub folded_fraction: f64,
 }
 
 /// The solid fraction the job's target means.
@@ -60,7 +65,8 @@ pub fn solid_fraction_of(job: &Job) -> Result<f64> {
     job.target.solid_fraction(&mix)
 }
 
-/// A pure-cement job on the built-in cement140 PSD (for examples and tests).
+/// A pure-cement job on the built-in cement140 PSD at 1 um/voxel, its coarse tail folded
+/// to 3/4 of the smallest box edge so that it fits (for examples and tests).
 ///
 /// ```
 /// let job = cempack::generate::example_job([30, 30, 30], 0.5);
@@ -80,6 +86,11 @@ pub fn example_job(dims: [usize; 3], wc: f64) -> Job {
         digitisation: Digitisation::Genmic,
         rsa: RsaParams::default(),
         seed: 1,
+        max_diameter_um: Some(
+            (*dims.iter().min().unwrap_or(&1) as f64 * 0.75)
+                .floor()
+                .max(1.0),
+        ),
     }
 }
 
@@ -108,11 +119,27 @@ pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
         .iter()
         .map(|p| {
             let target_voxels = (p.fraction * solid * n).round() as u64;
-            let classes = p.psd.classes(job.digitisation, job.lattice.resolution_um);
+            let (psd, folded_fraction) = match job.max_diameter_um {
+                Some(m) if m.is_finite() && m > 0.0 => p.psd.truncated(m),
+                Some(m) => {
+                    return Err(Error::invalid(
+                        "max-diameter-um",
+                        format!("{m} must be a positive number"),
+                    ))
+                }
+                None => (p.psd.clone(), 0.0),
+            };
+            let classes = psd.classes(job.digitisation, job.lattice.resolution_um);
+            for &(d, _) in &classes {
+                if let Some(size) = job.digitisation.size_for_diameter(d) {
+                    place::check_fits(&job.lattice, &lib.get(job.digitisation, size), p.phase, d)?;
+                }
+            }
             Ok(PhasePlan {
                 phase: p.phase,
                 target_voxels,
                 classes: plan_counts(&classes, job.digitisation, target_voxels, lib),
+                folded_fraction,
             })
         })
         .collect()
@@ -249,6 +276,14 @@ pub fn summarize(
         warnings.push(format!(
             "the largest particle id is {max_id}, above 32,767: disrealnew keeps particle ids in 16 bits and would \
              overflow; pass --fines-share-id to give the one-voxel fines of each phase one id"
+        ));
+    }
+    for p in g.plan.iter().filter(|p| p.folded_fraction > 0.0) {
+        warnings.push(format!(
+            "{:.4} of the volume of {} lay above --max-diameter-um {} and was placed as particles of that diameter",
+            p.folded_fraction,
+            phase::name(p.phase),
+            g.job.max_diameter_um.unwrap_or(0.0)
         ));
     }
     for s in &g.placement.shortfalls {

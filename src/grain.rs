@@ -23,13 +23,9 @@ pub type Offset = [i32; 3];
 pub const MOVES: [Offset; 26] = {
     let mut m = [[0i32; 3]; 26];
     let mut k = 0;
-    let mut i = 0;
+    let mut i: i32 = 0;
     while i < 27 {
-        let d = [
-            (i / 9) as i32 - 1,
-            ((i / 3) % 3) as i32 - 1,
-            (i % 3) as i32 - 1,
-        ];
+        let d = [i / 9 - 1, (i / 3) % 3 - 1, i % 3 - 1];
         if !(d[0] == 0 && d[1] == 0 && d[2] == 0) {
             m[k] = d;
             k += 1;
@@ -97,13 +93,11 @@ impl Digitisation {
     /// use cempack::grain::Digitisation;
     /// assert_eq!(Digitisation::Paper.size_for_diameter(18), Some(9));
     /// assert_eq!(Digitisation::Genmic.size_for_diameter(1), None);
+    /// assert_eq!(Digitisation::Paper.size_for_diameter(1), None);
     /// ```
     pub fn size_for_diameter(self, d: u32) -> Option<u32> {
         match self {
-            Digitisation::Paper => {
-                let r = (d as f64 / 2.0).round() as u32;
-                (r >= 1).then_some(r)
-            }
+            Digitisation::Paper => (d >= 2).then(|| (d as f64 / 2.0).round() as u32),
             Digitisation::Genmic => (d >= 2).then_some(d),
         }
     }
@@ -318,10 +312,13 @@ impl Grain {
     }
 }
 
+/// A grain's identity: rule and size.
+type GrainKey = (Digitisation, u32);
+
 /// Grain tables computed once per (rule, size) and shared.
 #[derive(Debug, Default)]
 pub struct GrainLibrary {
-    grains: Mutex<Vec<((Digitisation, u32), Arc<Grain>)>>,
+    grains: Mutex<Vec<(GrainKey, Arc<Grain>)>>,
 }
 
 impl GrainLibrary {

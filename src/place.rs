@@ -123,6 +123,7 @@ fn fits(ids: &[u32], l: &Lattice, g: &Grain, lin: &[isize], p: [usize; 3]) -> bo
     }
 }
 
+#[allow(clippy::too_many_arguments)]
 fn stamp(
     ids: &mut [u32],
     vox: &mut [u8],
@@ -155,6 +156,34 @@ fn stamp(
             vox[i] = ph;
         }
     }
+}
+
+/// Fail when `grain` (class `diameter`, phase `phase`) does not fit in the box.
+///
+/// ```
+/// use cempack::{Digitisation, Grain, Lattice};
+/// let g = Grain::new(Digitisation::Genmic, 30);
+/// assert!(cempack::place::check_fits(&Lattice::periodic([20, 20, 20], 1.0), &g, 1, 30).is_err());
+/// ```
+pub fn check_fits(lattice: &Lattice, grain: &Grain, phase: PhaseId, diameter: u32) -> Result<()> {
+    let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u32;
+    let extent = (0..3)
+        .map(|a| (grain.hi[a] - grain.lo[a] + 1) as u32)
+        .max()
+        .unwrap_or(0);
+    if extent > min_dim {
+        return Err(Error::invalid(
+            "size",
+            format!(
+                "a particle of diameter {} voxels ({} um, phase {}) is larger than the box's smallest edge of {} voxels; use a larger --size or fold the coarse tail with --max-diameter-um",
+                diameter,
+                diameter as f64 * lattice.resolution_um,
+                phase::name(phase),
+                min_dim
+            ),
+        ));
+    }
+    Ok(())
 }
 
 /// Place `requests` by RSA in the periodic `lattice`.
@@ -199,31 +228,15 @@ pub fn place(
     let mut next_id = 2u32;
     let mut solid: u64 = 0;
     let mut order: Vec<&ClassRequest> = requests.iter().filter(|r| r.count > 0).collect();
-    order.sort_by(|a, b| b.diameter.cmp(&a.diameter));
+    order.sort_by_key(|r| std::cmp::Reverse(r.diameter));
     let total: u64 = order.iter().map(|r| r.count as u64).sum();
     let mut done: u64 = 0;
-    let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u32;
     for req in order.iter().filter(|r| r.diameter > 1) {
         let size = rule.size_for_diameter(req.diameter).ok_or_else(|| {
             Error::invalid("psd", format!("diameter {} has no grain", req.diameter))
         })?;
         let grain = lib.get(rule, size);
-        let extent = (0..3)
-            .map(|a| (grain.hi[a] - grain.lo[a] + 1) as u32)
-            .max()
-            .unwrap_or(0);
-        if extent > min_dim {
-            return Err(Error::invalid(
-                "size",
-                format!(
-                    "a particle of diameter {} voxels ({} um, phase {}) is larger than the box's smallest edge of {} voxels",
-                    req.diameter,
-                    req.diameter as f64 * lattice.resolution_um,
-                    phase::name(req.phase),
-                    min_dim
-                ),
-            ));
-        }
+        check_fits(&lattice, &grain, req.phase, req.diameter)?;
         let check = if params.dispersion == 0 {
             grain.clone()
         } else {
@@ -312,18 +325,16 @@ pub fn place(
     let want: usize = fines.iter().map(|r| r.count).sum();
     if want > 0 {
         let mut pores: Vec<u32> = (0..n as u32).filter(|&i| ids[i as usize] == 0).collect();
-        if want > pores.len() {
-            if !params.allow_shortfall {
-                return Err(Error::Placement {
-                    phase: phase::name(fines[0].phase),
-                    diameter: 1,
-                    placed: 0,
-                    count: want,
-                    tries: 0,
-                    reached: solid as f64 / n as f64,
-                    target: target_solid,
-                });
-            }
+        if want > pores.len() && !params.allow_shortfall {
+            return Err(Error::Placement {
+                phase: phase::name(fines[0].phase),
+                diameter: 1,
+                placed: 0,
+                count: want,
+                tries: 0,
+                reached: solid as f64 / n as f64,
+                target: target_solid,
+            });
         }
         let mut taken = 0usize;
         for req in fines {

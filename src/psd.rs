@@ -191,7 +191,7 @@ impl Psd {
             }
         }
         let total: f64 = points.iter().map(|p| p.1).sum();
-        if !(total > 0.0) {
+        if total.is_nan() || total <= 0.0 {
             return Err(Error::invalid("psd", "the fractions sum to zero"));
         }
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
@@ -199,6 +199,37 @@ impl Psd {
             p.1 /= total;
         }
         Ok(Psd { points })
+    }
+
+    /// Fold the volume of every point above `max_um` into a point at `max_um`; returns
+    /// the PSD and the fraction that was moved.
+    ///
+    /// ```
+    /// let p = cempack::psd::Psd::new(vec![(1.0, 0.5), (10.0, 0.3), (50.0, 0.2)]).unwrap();
+    /// let (q, moved) = p.truncated(20.0);
+    /// assert_eq!(q.points, vec![(1.0, 0.5), (10.0, 0.3), (20.0, 0.2)]);
+    /// assert_eq!(moved, 0.2);
+    /// ```
+    pub fn truncated(&self, max_um: f64) -> (Psd, f64) {
+        let moved: f64 = self
+            .points
+            .iter()
+            .filter(|p| p.0 > max_um)
+            .map(|p| p.1)
+            .sum();
+        let mut points: Vec<(f64, f64)> = self
+            .points
+            .iter()
+            .copied()
+            .filter(|p| p.0 <= max_um)
+            .collect();
+        if moved > 0.0 {
+            match points.iter_mut().find(|p| p.0 == max_um) {
+                Some(p) => p.1 += moved,
+                None => points.push((max_um, moved)),
+            }
+        }
+        (Psd { points }, moved)
     }
 
     /// Volume-weighted median diameter in um.
@@ -248,7 +279,7 @@ impl Psd {
             }
         }
         out.retain(|c| c.1 > 0.0);
-        out.sort_by(|a, b| b.0.cmp(&a.0));
+        out.sort_by_key(|c| std::cmp::Reverse(c.0));
         out
     }
 }
@@ -336,6 +367,27 @@ pub fn plan_counts(
     plans
 }
 
+/// Names of the measured PSDs built into the binary (from `fixtures/`).
+pub const BUILTIN: &[&str] = &["cement140", "cement141", "cement152"];
+
+/// A built-in measured PSD by name (`cement140`, `cement141`, `cement152`): the NIST
+/// CCRL cements of the VCCTL database, embedded from `fixtures/`.
+///
+/// ```
+/// let p = cempack::psd::builtin("cement140").unwrap();
+/// assert!(p.points.len() > 40);
+/// assert!(cempack::psd::builtin("cement999").is_none());
+/// ```
+pub fn builtin(name: &str) -> Option<Psd> {
+    let text: &str = match name {
+        "cement140" => include_str!("../fixtures/cement140.psd"),
+        "cement141" => include_str!("../fixtures/cement141.psd"),
+        "cement152" => include_str!("../fixtures/cement152.psd"),
+        _ => return None,
+    };
+    crate::io::psd_table::read(text.as_bytes()).ok()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -370,25 +422,4 @@ mod tests {
             .sum();
         assert_eq!(total, 400_000);
     }
-}
-
-/// Names of the measured PSDs built into the binary (from `fixtures/`).
-pub const BUILTIN: &[&str] = &["cement140", "cement141", "cement152"];
-
-/// A built-in measured PSD by name (`cement140`, `cement141`, `cement152`): the NIST
-/// CCRL cements of the VCCTL database, embedded from `fixtures/`.
-///
-/// ```
-/// let p = cempack::psd::builtin("cement140").unwrap();
-/// assert!(p.points.len() > 40);
-/// assert!(cempack::psd::builtin("cement999").is_none());
-/// ```
-pub fn builtin(name: &str) -> Option<Psd> {
-    let text: &str = match name {
-        "cement140" => include_str!("../fixtures/cement140.psd"),
-        "cement141" => include_str!("../fixtures/cement141.psd"),
-        "cement152" => include_str!("../fixtures/cement152.psd"),
-        _ => return None,
-    };
-    crate::io::psd_table::read(text.as_bytes()).ok()
 }

@@ -48,7 +48,7 @@ pub fn to_args(path: &Path, known: &[String]) -> anyhow::Result<Vec<String>> {
     for (key, value) in &table {
         let line = line_of(&text, key);
         let flag = key.replace('_', "-");
-        if flag == "config" || !known.iter().any(|k| *k == flag) {
+        if flag == "config" || !known.contains(&flag) {
             bail!(
                 "{}:{line}: {key}: unknown key; the keys are the flags of the command without dashes ({})",
                 path.display(),

@@ -44,6 +44,7 @@ pub enum MethodArg {
 
 /// Options of `cempack generate`.
 #[derive(Debug, Clone, Args, serde::Serialize)]
+#[serde(rename_all = "kebab-case")]
 #[command(args_override_self = true)]
 pub struct GenerateArgs {
     #[command(flatten)]
@@ -63,6 +64,10 @@ pub struct GenerateArgs {
     /// hemihydrate, anhydrite, silica-fume, inert, slag, fly-ash, caco3, free-lime.
     #[arg(long, value_name = "NAME:FRACTION[:PSD]")]
     pub phase: Vec<String>,
+    /// Fold the PSD volume above this diameter into particles of this diameter (for boxes
+    /// smaller than the coarsest grains; reported in the summary's warnings).
+    #[arg(long, value_name = "UM")]
+    pub max_diameter_um: Option<f64>,
     /// Box size: N (a cube) or NXxNYxNZ, in voxels.
     #[arg(long, value_name = "N|NXxNYxNZ", default_value = "100")]
     pub size: String,
@@ -255,6 +260,7 @@ pub fn job_from(a: &GenerateArgs, base: Option<&Path>) -> anyhow::Result<Job> {
             fines_share_id: a.fines_share_id,
         },
         seed: a.seed,
+        max_diameter_um: a.max_diameter_um,
     })
 }
 

@@ -20,7 +20,7 @@ pub struct Cli {
 #[derive(Debug, Subcommand)]
 enum Command {
     /// Generate a microstructure (.img, .pimg, particle list and summary) from a PSD and a w/c ratio.
-    Generate(generate::GenerateArgs),
+    Generate(Box<generate::GenerateArgs>),
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
 }
@@ -28,7 +28,7 @@ enum Command {
 /// Run the parsed command.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
-        Command::Generate(a) => generate::run(a),
+        Command::Generate(a) => generate::run(*a),
         Command::Analyze(a) => analyze::run(a),
     }
 }

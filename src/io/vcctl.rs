@@ -95,7 +95,8 @@ pub struct ImgHeader {
 
 impl ImgHeader {
     /// The voxel order a file of this header is read in when none is given: z fastest
-    /// for `V7` and `ImageSize`, x fastest for headerless and THAMES files.
+    /// for the 7.0 header, x fastest for the older `Image_Size:`, headerless and THAMES
+    /// files.
     ///
     /// ```
     /// use cempack::io::vcctl::{HeaderKind, ImgHeader, VoxelOrder};
@@ -104,8 +105,10 @@ impl ImgHeader {
     /// ```
     pub fn default_order(&self) -> VoxelOrder {
         match self.kind {
-            HeaderKind::V7 | HeaderKind::ImageSize => VoxelOrder::ZFastest,
-            HeaderKind::Headerless | HeaderKind::Thames => VoxelOrder::XFastest,
+            HeaderKind::V7 => VoxelOrder::ZFastest,
+            HeaderKind::ImageSize | HeaderKind::Headerless | HeaderKind::Thames => {
+                VoxelOrder::XFastest
+            }
         }
     }
 }
@@ -534,8 +537,13 @@ fn read_values<R: Read>(
                 return Err(std::io::Error::other("stop"));
             }
             None => {
+                let last_line = if bytes.last() == Some(&b'\n') {
+                    t.line - 1
+                } else {
+                    t.line
+                };
                 err = Some(Error::parse(
-                    t.line,
+                    last_line,
                     what,
                     format!(
                         "the header says {}x{}x{} = {n} voxels but the file ends after {k} values",
