@@ -132,7 +132,12 @@ pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
             let classes = psd.classes(job.digitisation, job.lattice.resolution_um);
             for &(d, _) in &classes {
                 if let Some(size) = job.digitisation.size_for_diameter(d) {
-                    place::check_fits(&job.lattice, &lib.get(job.digitisation, size), p.phase, d)?;
+                    place::check_fits(
+                        &job.lattice,
+                        lib.extent(job.digitisation, size),
+                        p.phase,
+                        d,
+                    )?;
                 }
             }
             Ok(PhasePlan {
@@ -183,7 +188,6 @@ pub fn run(job: &Job, progress: &dyn Progress) -> Result<Generated> {
     let placement = place::place(
         job.lattice,
         job.digitisation,
-        &lib,
         &requests,
         &job.rsa,
         solid,

@@ -115,6 +115,96 @@ impl Digitisation {
     }
 }
 
+/// Reach (largest |offset| needed), centre offset and squared distance limit of a shape.
+fn geometry(rule: Digitisation, size: u32) -> (i32, f64, f64) {
+    match rule {
+        Digitisation::Paper => (size as i32, 0.0, (size * size) as f64),
+        Digitisation::Genmic => {
+            let d = size.max(1);
+            if d % 2 == 1 {
+                let r = ((d - 1) / 2) as f64;
+                (((d - 1) / 2) as i32 + 1, 0.0, (r + 0.5) * (r + 0.5))
+            } else {
+                let r = (d / 2) as f64;
+                ((d / 2) as i32 + 1, -0.5, (r + 0.5) * (r + 0.5))
+            }
+        }
+    }
+}
+
+/// A digitised sphere as runs along z: for each (x, y) column of the body, the first z
+/// offset and the run length. Small (O(d^2)) and what RSA checks and stamps: in the z
+/// fastest layout a run is one contiguous slice of the image.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ZRuns {
+    /// `[x, y, z0, len]` per column, x then y ascending.
+    pub runs: Vec<[i32; 4]>,
+    /// Body voxels (sum of the run lengths).
+    pub volume: usize,
+    /// Smallest offset on each axis.
+    pub lo: Offset,
+    /// Largest offset on each axis.
+    pub hi: Offset,
+    /// Centre of the sphere relative to the reference voxel.
+    pub centre: [f64; 3],
+}
+
+impl ZRuns {
+    /// The same voxels as [`Grain::new`]`(rule, size).body`, as z runs.
+    ///
+    /// ```
+    /// use cempack::grain::{Digitisation, ZRuns};
+    /// assert_eq!(ZRuns::new(Digitisation::Paper, 9).volume, 3071);
+    /// assert_eq!(ZRuns::new(Digitisation::Genmic, 6).volume, 160);
+    /// ```
+    pub fn new(rule: Digitisation, size: u32) -> Self {
+        let (reach, c, limit) = geometry(rule, size);
+        let mut runs = Vec::new();
+        let mut volume = 0;
+        let (mut lo, mut hi) = ([i32::MAX; 3], [i32::MIN; 3]);
+        for x in -reach..=reach {
+            for y in -reach..=reach {
+                let rest = limit + 1e-9 - (x as f64 - c).powi(2) - (y as f64 - c).powi(2);
+                if rest < 0.0 {
+                    continue;
+                }
+                let zs: Vec<i32> = (-reach..=reach)
+                    .filter(|&z| (z as f64 - c).powi(2) <= rest)
+                    .collect();
+                if let (Some(&z0), Some(&z1)) = (zs.first(), zs.last()) {
+                    runs.push([x, y, z0, z1 - z0 + 1]);
+                    volume += (z1 - z0 + 1) as usize;
+                    for (a, v) in [(0, x), (1, y)] {
+                        lo[a] = lo[a].min(v);
+                        hi[a] = hi[a].max(v);
+                    }
+                    lo[2] = lo[2].min(z0);
+                    hi[2] = hi[2].max(z1);
+                }
+            }
+        }
+        ZRuns {
+            runs,
+            volume,
+            lo,
+            hi,
+            centre: [c; 3],
+        }
+    }
+
+    /// Largest extent along any axis in voxels.
+    ///
+    /// ```
+    /// assert_eq!(cempack::grain::ZRuns::new(cempack::grain::Digitisation::Genmic, 7).extent(), 7);
+    /// ```
+    pub fn extent(&self) -> u32 {
+        (0..3)
+            .map(|a| (self.hi[a] - self.lo[a] + 1) as u32)
+            .max()
+            .unwrap_or(0)
+    }
+}
+
 /// Voxels a unit move adds and removes.
 #[derive(Debug, Clone, Default)]
 pub struct MoveSet {
@@ -153,19 +243,7 @@ impl Grain {
     /// assert_eq!(Grain::new(Digitisation::Genmic, 4).body.len(), 56);
     /// ```
     pub fn new(rule: Digitisation, size: u32) -> Self {
-        let (reach, centre, limit): (i32, f64, f64) = match rule {
-            Digitisation::Paper => (size as i32, 0.0, (size * size) as f64),
-            Digitisation::Genmic => {
-                let d = size.max(1);
-                if d % 2 == 1 {
-                    let r = ((d - 1) / 2) as f64;
-                    (((d - 1) / 2) as i32 + 1, 0.0, (r + 0.5) * (r + 0.5))
-                } else {
-                    let r = (d / 2) as f64;
-                    ((d / 2) as i32 + 1, -0.5, (r + 0.5) * (r + 0.5))
-                }
-            }
-        };
+        let (reach, centre, limit) = geometry(rule, size);
         let mut body = Vec::new();
         for x in -reach..=reach {
             for y in -reach..=reach {
@@ -319,6 +397,7 @@ type GrainKey = (Digitisation, u32);
 #[derive(Debug, Default)]
 pub struct GrainLibrary {
     grains: Mutex<Vec<(GrainKey, Arc<Grain>)>>,
+    sizes: Mutex<Vec<(GrainKey, (usize, u32))>>,
 }
 
 impl GrainLibrary {
@@ -332,6 +411,38 @@ impl GrainLibrary {
     /// ```
     pub fn new() -> Self {
         Self::default()
+    }
+
+    /// Voxel count and extent of a grain, without building its tables.
+    fn measures(&self, rule: Digitisation, size: u32) -> (usize, u32) {
+        let mut g = self.sizes.lock().expect("grain library lock");
+        if let Some((_, m)) = g.iter().find(|(k, _)| *k == (rule, size)) {
+            return *m;
+        }
+        let r = ZRuns::new(rule, size);
+        let m = (r.volume, r.extent());
+        g.push(((rule, size), m));
+        m
+    }
+
+    /// Voxels of the grain of `rule` and `size` (cached; builds no tables).
+    ///
+    /// ```
+    /// let lib = cempack::grain::GrainLibrary::new();
+    /// assert_eq!(lib.volume(cempack::grain::Digitisation::Genmic, 5), 81);
+    /// ```
+    pub fn volume(&self, rule: Digitisation, size: u32) -> usize {
+        self.measures(rule, size).0
+    }
+
+    /// Largest extent in voxels of the grain of `rule` and `size` (cached).
+    ///
+    /// ```
+    /// let lib = cempack::grain::GrainLibrary::new();
+    /// assert_eq!(lib.extent(cempack::grain::Digitisation::Paper, 9), 19);
+    /// ```
+    pub fn extent(&self, rule: Digitisation, size: u32) -> u32 {
+        self.measures(rule, size).1
     }
 
     /// The grain of `rule` and `size`, digitised on first request.
@@ -372,6 +483,26 @@ mod tests {
             .map(|&d| Grain::new(Digitisation::Genmic, d).volume())
             .collect();
         assert_eq!(more, vec![179, 360, 389, 672, 739, 1088, 1791]);
+    }
+
+    #[test]
+    fn zruns_match_bodies() {
+        for rule in [Digitisation::Paper, Digitisation::Genmic] {
+            for size in 1..14 {
+                let g = Grain::new(rule, size);
+                let r = ZRuns::new(rule, size);
+                let mut a: Vec<Offset> = g.body.clone();
+                let mut b: Vec<Offset> = r
+                    .runs
+                    .iter()
+                    .flat_map(|&[x, y, z0, n]| (z0..z0 + n).map(move |z| [x, y, z]))
+                    .collect();
+                a.sort_unstable();
+                b.sort_unstable();
+                assert_eq!(a, b, "{rule:?} {size}");
+                assert_eq!((r.lo, r.hi), (g.lo, g.hi));
+            }
+        }
     }
 
     #[test]

@@ -9,7 +9,7 @@
 //! missing particle is reported: nothing is dropped silently.
 
 use crate::error::{Error, Result};
-use crate::grain::{Digitisation, Grain, GrainLibrary};
+use crate::grain::{Digitisation, ZRuns};
 use crate::image::{ParticleImage, PhaseImage};
 use crate::lattice::Lattice;
 use crate::particle::Particle;
@@ -18,7 +18,6 @@ use crate::progress::Progress;
 use crate::rng::Rng;
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
-use std::sync::Arc;
 
 /// RSA settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -83,94 +82,51 @@ pub struct Placement {
     pub shortfalls: Vec<Shortfall>,
 }
 
-/// Linear offsets of a grain in a lattice when no wrap is needed.
-struct Stamp {
-    grain: Arc<Grain>,
-    check: Arc<Grain>,
-    body_lin: Vec<isize>,
-    check_lin: Vec<isize>,
-}
-
-fn linear(l: &Lattice, offsets: &[[i32; 3]]) -> Vec<isize> {
-    let (ny, nz) = (l.dims[1] as isize, l.dims[2] as isize);
-    offsets
-        .iter()
-        .map(|o| (o[0] as isize * ny + o[1] as isize) * nz + o[2] as isize)
-        .collect()
-}
-
-/// Whether every voxel of `g` at reference `(x, y, z)` is free; `interior` says the
-/// bounding box needs no wrap, so the linear offsets apply.
+/// Visit the contiguous z-slices (as index ranges of the z-fastest image) that a
+/// shape of z runs covers at reference voxel `p` in a periodic lattice.
 #[inline]
-fn fits(ids: &[u32], l: &Lattice, g: &Grain, lin: &[isize], p: [usize; 3]) -> bool {
-    let interior = (0..3).all(|a| {
-        p[a] as i64 + g.lo[a] as i64 >= 0 && p[a] as i64 + (g.hi[a] as i64) < l.dims[a] as i64
-    });
-    if interior {
-        let c = l.index(p[0], p[1], p[2]) as isize;
-        lin.iter().all(|&o| ids[(c + o) as usize] == 0)
-    } else {
-        g.body.iter().all(|o| {
-            let i = l
-                .index_wrapped([
-                    p[0] as i64 + o[0] as i64,
-                    p[1] as i64 + o[1] as i64,
-                    p[2] as i64 + o[2] as i64,
-                ])
-                .expect("periodic box");
-            ids[i] == 0
-        })
-    }
-}
-
-#[allow(clippy::too_many_arguments)]
-fn stamp(
-    ids: &mut [u32],
-    vox: &mut [u8],
+fn for_each_slice(
     l: &Lattice,
-    g: &Grain,
-    lin: &[isize],
+    shape: &ZRuns,
     p: [usize; 3],
-    id: u32,
-    ph: PhaseId,
-) {
-    let interior = (0..3).all(|a| {
-        p[a] as i64 + g.lo[a] as i64 >= 0 && p[a] as i64 + (g.hi[a] as i64) < l.dims[a] as i64
-    });
-    if interior {
-        let c = l.index(p[0], p[1], p[2]) as isize;
-        for &o in lin {
-            ids[(c + o) as usize] = id;
-            vox[(c + o) as usize] = ph;
-        }
-    } else {
-        for o in &g.body {
-            let i = l
-                .index_wrapped([
-                    p[0] as i64 + o[0] as i64,
-                    p[1] as i64 + o[1] as i64,
-                    p[2] as i64 + o[2] as i64,
-                ])
-                .expect("periodic box");
-            ids[i] = id;
-            vox[i] = ph;
+    mut f: impl FnMut(std::ops::Range<usize>) -> bool,
+) -> bool {
+    let [nx, ny, nz] = l.dims;
+    let (nx, ny, nz) = (nx as i64, ny as i64, nz as i64);
+    for &[x, y, z0, n] in &shape.runs {
+        let xx = (p[0] as i64 + x as i64).rem_euclid(nx);
+        let yy = (p[1] as i64 + y as i64).rem_euclid(ny);
+        let base = ((xx * ny + yy) * nz) as usize;
+        let zs = (p[2] as i64 + z0 as i64).rem_euclid(nz) as usize;
+        let n = n as usize;
+        let nz = nz as usize;
+        let ok = if zs + n <= nz {
+            f(base + zs..base + zs + n)
+        } else {
+            f(base + zs..base + nz) && f(base..base + zs + n - nz)
+        };
+        if !ok {
+            return false;
         }
     }
+    true
 }
 
-/// Fail when `grain` (class `diameter`, phase `phase`) does not fit in the box.
+/// Whether every voxel of `shape` at reference `p` is free.
+#[inline]
+fn fits(ids: &[u32], l: &Lattice, shape: &ZRuns, p: [usize; 3]) -> bool {
+    for_each_slice(l, shape, p, |r| ids[r].iter().all(|&v| v == 0))
+}
+
+/// Fail when a grain of `extent` voxels (class `diameter`, phase `phase`) does not fit
+/// in the box.
 ///
 /// ```
-/// use cempack::{Digitisation, Grain, Lattice};
-/// let g = Grain::new(Digitisation::Genmic, 30);
-/// assert!(cempack::place::check_fits(&Lattice::periodic([20, 20, 20], 1.0), &g, 1, 30).is_err());
+/// use cempack::Lattice;
+/// assert!(cempack::place::check_fits(&Lattice::periodic([20, 20, 20], 1.0), 30, 1, 30).is_err());
 /// ```
-pub fn check_fits(lattice: &Lattice, grain: &Grain, phase: PhaseId, diameter: u32) -> Result<()> {
+pub fn check_fits(lattice: &Lattice, extent: u32, phase: PhaseId, diameter: u32) -> Result<()> {
     let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u32;
-    let extent = (0..3)
-        .map(|a| (grain.hi[a] - grain.lo[a] + 1) as u32)
-        .max()
-        .unwrap_or(0);
     if extent > min_dim {
         return Err(Error::invalid(
             "size",
@@ -194,11 +150,10 @@ pub fn check_fits(lattice: &Lattice, grain: &Grain, phase: PhaseId, diameter: u3
 ///
 /// ```
 /// use cempack::place::{place, ClassRequest, RsaParams};
-/// use cempack::{Digitisation, GrainLibrary, Lattice};
-/// let lib = GrainLibrary::new();
+/// use cempack::{Digitisation, Lattice};
 /// let req = [ClassRequest { phase: 1, diameter: 5, count: 10 }, ClassRequest { phase: 1, diameter: 1, count: 30 }];
 /// let mut rng = cempack::rng::seeded(1);
-/// let p = place(Lattice::periodic([20, 20, 20], 1.0), Digitisation::Genmic, &lib, &req,
+/// let p = place(Lattice::periodic([20, 20, 20], 1.0), Digitisation::Genmic, &req,
 ///               &RsaParams::default(), 0.1, &mut rng, &cempack::progress::Silent).unwrap();
 /// assert_eq!(p.particles.len(), 40);
 /// assert_eq!(p.phases.voxels.iter().filter(|&&v| v == 1).count(), 10 * 81 + 30);
@@ -207,7 +162,6 @@ pub fn check_fits(lattice: &Lattice, grain: &Grain, phase: PhaseId, diameter: u3
 pub fn place(
     lattice: Lattice,
     rule: Digitisation,
-    lib: &GrainLibrary,
     requests: &[ClassRequest],
     params: &RsaParams,
     target_solid: f64,
@@ -235,24 +189,20 @@ pub fn place(
         let size = rule.size_for_diameter(req.diameter).ok_or_else(|| {
             Error::invalid("psd", format!("diameter {} has no grain", req.diameter))
         })?;
-        let grain = lib.get(rule, size);
-        check_fits(&lattice, &grain, req.phase, req.diameter)?;
+        let shape = ZRuns::new(rule, size);
+        check_fits(&lattice, shape.extent(), req.phase, req.diameter)?;
         let check = if params.dispersion == 0 {
-            grain.clone()
+            shape.clone()
         } else {
-            let grown = match rule {
-                Digitisation::Paper => size + params.dispersion,
-                Digitisation::Genmic => size + 2 * params.dispersion,
-            };
-            lib.get(rule, grown)
+            ZRuns::new(
+                rule,
+                match rule {
+                    Digitisation::Paper => size + params.dispersion,
+                    Digitisation::Genmic => size + 2 * params.dispersion,
+                },
+            )
         };
-        let st = Stamp {
-            body_lin: linear(&lattice, &grain.body),
-            check_lin: linear(&lattice, &check.body),
-            grain,
-            check,
-        };
-        let voxels_each = st.grain.volume() as u32;
+        let voxels_each = shape.volume as u32;
         for k in 0..req.count {
             let mut tries = 0u64;
             let mut placed = None;
@@ -263,24 +213,19 @@ pub fn place(
                     rng.random_range(0..lattice.dims[1]),
                     rng.random_range(0..lattice.dims[2]),
                 ];
-                if fits(&ids, &lattice, &st.check, &st.check_lin, p) {
+                if fits(&ids, &lattice, &check, p) {
                     placed = Some(p);
                     break;
                 }
             }
             match placed {
                 Some(p) => {
-                    stamp(
-                        &mut ids,
-                        &mut vox,
-                        &lattice,
-                        &st.grain,
-                        &st.body_lin,
-                        p,
-                        next_id,
-                        req.phase,
-                    );
-                    let c = st.grain.centre;
+                    for_each_slice(&lattice, &shape, p, |r| {
+                        ids[r.clone()].fill(next_id);
+                        vox[r].fill(req.phase);
+                        true
+                    });
+                    let c = shape.centre;
                     particles.push(Particle {
                         id: next_id,
                         phase: req.phase,

@@ -329,7 +329,7 @@ pub fn plan_counts(
     for &(d, f) in classes {
         match rule.size_for_diameter(d) {
             Some(size) => {
-                let v = lib.get(rule, size).volume() as u32;
+                let v = lib.volume(rule, size) as u32;
                 let want = target_voxels as f64 * f + carry;
                 let n = (want / v as f64).round().max(0.0) as usize;
                 carry = want - (n as f64) * v as f64;

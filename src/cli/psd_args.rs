@@ -80,7 +80,9 @@ impl PsdArgs {
                 }
                 let mut path = PathBuf::from(name);
                 if let (Some(b), true) = (base, path.is_relative()) {
-                    path = b.join(path);
+                    if b.join(&path).exists() {
+                        path = b.join(path);
+                    }
                 }
                 return Ok(cempack::io::psd_table::read_file(&path)?);
             }
