@@ -168,10 +168,25 @@ impl ZRuns {
                 if rest < 0.0 {
                     continue;
                 }
-                let zs: Vec<i32> = (-reach..=reach)
-                    .filter(|&z| (z as f64 - c).powi(2) <= rest)
-                    .collect();
-                if let (Some(&z0), Some(&z1)) = (zs.first(), zs.last()) {
+                // The z extent of this column: from the closed form, then nudged so that
+                // exactly the voxels with (z - c)^2 <= rest are in (same test as Grain::new).
+                let inside = |z: i32| (z as f64 - c).powi(2) <= rest;
+                let h = rest.sqrt();
+                let mut z0 = (c - h).ceil() as i32;
+                let mut z1 = (c + h).floor() as i32;
+                while inside(z0 - 1) {
+                    z0 -= 1;
+                }
+                while z0 <= z1 && !inside(z0) {
+                    z0 += 1;
+                }
+                while inside(z1 + 1) {
+                    z1 += 1;
+                }
+                while z1 >= z0 && !inside(z1) {
+                    z1 -= 1;
+                }
+                if z0 <= z1 {
                     runs.push([x, y, z0, z1 - z0 + 1]);
                     volume += (z1 - z0 + 1) as usize;
                     for (a, v) in [(0, x), (1, y)] {

@@ -25,13 +25,38 @@ pub const HEADER: &str = "id,phase,x,y,z,diameter_voxels,voxels";
 /// ```
 pub fn write<W: Write>(w: &mut W, particles: &[Particle]) -> Result<()> {
     writeln!(w, "{HEADER}")?;
+    let mut line: Vec<u8> = Vec::with_capacity(1 << 16);
+    let mut num = itoa::Buffer::new();
     for p in particles {
-        writeln!(
-            w,
-            "{},{},{:.1},{:.1},{:.1},{},{}",
-            p.id, p.phase, p.centre[0], p.centre[1], p.centre[2], p.diameter, p.voxels
-        )?;
+        line.extend_from_slice(num.format(p.id).as_bytes());
+        line.push(b',');
+        line.extend_from_slice(num.format(p.phase).as_bytes());
+        for c in p.centre {
+            // Centres are whole or half voxels: print them exactly without float formatting.
+            let twice = c * 2.0;
+            if twice == twice.round() && twice.abs() < 1e15 {
+                let t = twice as i64;
+                line.push(b',');
+                if t < 0 {
+                    line.push(b'-');
+                }
+                line.extend_from_slice(num.format(t.abs() / 2).as_bytes());
+                line.extend_from_slice(if t % 2 == 0 { b".0" } else { b".5" });
+            } else {
+                line.extend_from_slice(format!(",{c:.1}").as_bytes());
+            }
+        }
+        line.push(b',');
+        line.extend_from_slice(num.format(p.diameter).as_bytes());
+        line.push(b',');
+        line.extend_from_slice(num.format(p.voxels).as_bytes());
+        line.push(b'\n');
+        if line.len() > (1 << 16) - 128 {
+            w.write_all(&line)?;
+            line.clear();
+        }
     }
+    w.write_all(&line)?;
     Ok(())
 }
 

@@ -163,19 +163,13 @@ fn for_each_index(
 
 /// Append the decimal form of `v` and a newline.
 #[inline]
-fn push_line(buf: &mut Vec<u8>, mut v: u32) {
-    let mut tmp = [0u8; 11];
-    let mut i = tmp.len() - 1;
-    tmp[i] = b'\n';
-    loop {
-        i -= 1;
-        tmp[i] = b'0' + (v % 10) as u8;
-        v /= 10;
-        if v == 0 {
-            break;
-        }
+fn push_line(buf: &mut Vec<u8>, fmt: &mut itoa::Buffer, v: u32) {
+    if v < 10 {
+        buf.extend_from_slice(&[b'0' + v as u8, b'\n']);
+    } else {
+        buf.extend_from_slice(fmt.format(v).as_bytes());
+        buf.push(b'\n');
     }
-    buf.extend_from_slice(&tmp[i..]);
 }
 
 fn write_values<W: Write>(
@@ -196,8 +190,9 @@ fn write_values<W: Write>(
         ));
     }
     let mut buf = Vec::with_capacity(1 << 16);
+    let mut fmt = itoa::Buffer::new();
     for_each_index(lattice, opts.order, |i| {
-        push_line(&mut buf, value(i));
+        push_line(&mut buf, &mut fmt, value(i));
         if buf.len() >= (1 << 16) - 16 {
             w.write_all(&buf)?;
             buf.clear();
