@@ -599,3 +599,93 @@ fn error_bad_size_and_phase() {
     let e = run_err("e-phase", &["--phase", "kryptonite:0.1"]);
     assert!(e.contains("`kryptonite` is not a phase"), "{e}");
 }
+
+#[test]
+fn dispersion_keeps_particles_apart() {
+    let dir = scratch("dispersion");
+    let d = dir.to_str().unwrap();
+    run_ok(&[
+        "generate",
+        "--size",
+        "40",
+        "--psd-model",
+        "mono",
+        "--diameter-um",
+        "5",
+        "--porosity",
+        "0.8",
+        "--dispersion",
+        "1",
+        "--out",
+        d,
+        "--quiet",
+    ]);
+    let (_, img) = vcctl::read_img_file(&dir.join("microstructure.img"), None).unwrap();
+    let (_, pimg) = vcctl::read_pimg_file(&dir.join("microstructure.pimg"), None).unwrap();
+    assert!((img.solid_fraction() - 0.2).abs() < 1e-6);
+    let csv = std::fs::read(dir.join("microstructure.particles.csv")).unwrap();
+    let fines: std::collections::HashSet<u32> = cempack::io::particles::read(csv.as_slice())
+        .unwrap()
+        .into_iter()
+        .filter(|p| p.voxels == 1)
+        .map(|p| p.id)
+        .collect();
+    let l = pimg.lattice;
+    let mut touching = 0;
+    for i in 0..l.len() {
+        let a = pimg.ids[i];
+        if a == 0 || fines.contains(&a) {
+            continue;
+        }
+        let [x, y, z] = l.coords(i);
+        for m in cempack::grain::FACES {
+            let j = l
+                .index_wrapped([
+                    x as i64 + m[0] as i64,
+                    y as i64 + m[1] as i64,
+                    z as i64 + m[2] as i64,
+                ])
+                .unwrap();
+            let b = pimg.ids[j];
+            if b != 0 && b != a && !fines.contains(&b) {
+                touching += 1;
+            }
+        }
+    }
+    assert_eq!(touching, 0, "grains placed with --dispersion 1 touch");
+    // Without dispersion, at this density some grains do touch: the check can fail.
+    let dir0 = scratch("dispersion-0");
+    run_ok(&[
+        "generate",
+        "--size",
+        "40",
+        "--psd-model",
+        "mono",
+        "--diameter-um",
+        "5",
+        "--solid-fraction",
+        "0.35",
+        "--out",
+        dir0.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let (_, p0) = vcctl::read_pimg_file(&dir0.join("microstructure.pimg"), None).unwrap();
+    let touching0 = (0..l.len())
+        .filter(|&i| {
+            let a = p0.ids[i];
+            let [x, y, z] = l.coords(i);
+            a != 0
+                && cempack::grain::FACES.iter().any(|m| {
+                    let b = p0.ids[l
+                        .index_wrapped([
+                            x as i64 + m[0] as i64,
+                            y as i64 + m[1] as i64,
+                            z as i64 + m[2] as i64,
+                        ])
+                        .unwrap()];
+                    b != 0 && b != a
+                })
+        })
+        .count();
+    assert!(touching0 > 0);
+}
