@@ -150,6 +150,41 @@ pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
         .collect()
 }
 
+/// What a job will cost.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Estimate {
+    /// Peak resident memory in bytes.
+    pub peak_bytes: u64,
+    /// Wall seconds on the 2-core reference machine (RSA and writing; rough).
+    pub seconds: f64,
+    /// Particles to place.
+    pub particles: u64,
+}
+
+/// Estimate the peak memory and time of a job before running it: 5 bytes per voxel
+/// (phase and particle images), 40 bytes per particle, 12 MB of program and buffers;
+/// about 60 ns per voxel to place and write.
+///
+/// ```
+/// let e = cempack::generate::estimate(&cempack::generate::example_job([100, 100, 100], 0.4)).unwrap();
+/// assert!(e.peak_bytes > 5_000_000 && e.peak_bytes < 20_000_000);
+/// ```
+pub fn estimate(job: &Job) -> Result<Estimate> {
+    let lib = GrainLibrary::new();
+    let plan = plan(job, &lib)?;
+    let particles: u64 = plan
+        .iter()
+        .flat_map(|p| &p.classes)
+        .map(|c| c.count as u64)
+        .sum();
+    let n = job.lattice.len() as u64;
+    Ok(Estimate {
+        peak_bytes: n * 5 + particles * 40 + 12_000_000,
+        seconds: n as f64 * 60e-9 + particles as f64 * 0.3e-6,
+        particles,
+    })
+}
+
 /// A generated microstructure.
 #[derive(Debug, Clone)]
 pub struct Generated {

@@ -265,12 +265,15 @@ pub fn place(
             }
         }
     }
-    // One-voxel fines on random pore voxels, drawn without replacement.
+    // One-voxel fines on random pore voxels, drawn uniformly without replacement: by
+    // rejection while pore is plentiful (no extra memory), from an explicit list of the
+    // free voxels once less than 1/16 of the box is free.
     let fines: Vec<&ClassRequest> = order.iter().copied().filter(|r| r.diameter <= 1).collect();
     let want: usize = fines.iter().map(|r| r.count).sum();
     if want > 0 {
-        let mut pores: Vec<u32> = (0..n as u32).filter(|&i| ids[i as usize] == 0).collect();
-        if want > pores.len() && !params.allow_shortfall {
+        let mut free = n - solid as usize;
+        let mut pores: Option<Vec<u32>> = None;
+        if want > free && !params.allow_shortfall {
             return Err(Error::Placement {
                 phase: phase::name(fines[0].phase),
                 diameter: 1,
@@ -286,13 +289,27 @@ pub fn place(
             let shared = next_id;
             let mut placed = 0usize;
             for _ in 0..req.count {
-                if taken >= pores.len() {
+                if free == 0 {
                     break;
                 }
-                let j = rng.random_range(taken..pores.len());
-                pores.swap(taken, j);
-                let i = pores[taken] as usize;
-                taken += 1;
+                if pores.is_none() && free * 16 < n {
+                    pores = Some((0..n as u32).filter(|&i| ids[i as usize] == 0).collect());
+                }
+                let i = match pores.as_mut() {
+                    Some(list) => {
+                        let j = rng.random_range(taken..list.len());
+                        list.swap(taken, j);
+                        taken += 1;
+                        list[taken - 1] as usize
+                    }
+                    None => loop {
+                        let i = rng.random_range(0..n);
+                        if ids[i] == 0 {
+                            break i;
+                        }
+                    },
+                };
+                free -= 1;
                 let id = if params.fines_share_id {
                     shared
                 } else {

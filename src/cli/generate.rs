@@ -112,6 +112,10 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "FILE.toml")]
     #[serde(skip)]
     pub config: Option<PathBuf>,
+    /// Refuse the job if its estimated peak memory exceeds this (e.g. 8G) [default: the
+    /// memory available now].
+    #[arg(long, value_name = "SIZE")]
+    pub max_memory: Option<String>,
     /// Worker threads (RSA itself is sequential; the outputs are the same for any count).
     #[arg(long, default_value_t = 1)]
     pub threads: usize,
@@ -280,11 +284,9 @@ fn resolved_config(a: &GenerateArgs, job: &Job) -> serde_json::Value {
     v
 }
 
-pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
-    let start = Instant::now();
-    let (a, base) = with_config(a)?;
-    let job = job_from(&a, base.as_deref())?;
-    let out = OutputSpec {
+/// The output spec of the options.
+fn output_spec(a: &GenerateArgs) -> OutputSpec {
+    OutputSpec {
         dir: a.out.clone(),
         name: a.name.clone(),
         write: WriteOptions {
@@ -298,31 +300,108 @@ pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
             },
         },
         force: a.force,
+    }
+}
+
+/// Parse a memory size: `800M`, `8G`, `1.5GiB`, or bytes.
+pub fn parse_memory(s: &str) -> anyhow::Result<u64> {
+    let t = s.trim().to_ascii_uppercase();
+    let t = t.trim_end_matches("IB").trim_end_matches('B');
+    let (num, mult) = match t.chars().last() {
+        Some('K') => (&t[..t.len() - 1], 1u64 << 10),
+        Some('M') => (&t[..t.len() - 1], 1 << 20),
+        Some('G') => (&t[..t.len() - 1], 1 << 30),
+        Some('T') => (&t[..t.len() - 1], 1 << 40),
+        _ => (t, 1),
     };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .with_context(|| format!("invalid memory size `{s}`: expected e.g. 800M, 8G"))?;
+    if !(v.is_finite() && v > 0.0) {
+        bail!("invalid memory size `{s}`: must be positive");
+    }
+    Ok((v * mult as f64) as u64)
+}
+
+/// Memory the machine has available now (MemAvailable of /proc/meminfo), if known.
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Refuse a job whose estimated peak memory exceeds `--max-memory` (default: what the
+/// machine has available), before anything large is allocated.
+fn check_memory(a: &GenerateArgs, job: &Job) -> anyhow::Result<()> {
+    let est = generate::estimate(job)?;
+    let limit = match &a.max_memory {
+        Some(s) => Some(parse_memory(s)?),
+        None => available_memory(),
+    };
+    if let Some(limit) = limit {
+        if est.peak_bytes > limit {
+            bail!(
+                "the job needs about {:.2} GB of memory (estimated) but --max-memory allows {:.2} GB{}; use a smaller --size",
+                est.peak_bytes as f64 / 1e9,
+                limit as f64 / 1e9,
+                if a.max_memory.is_none() { " (the memory available now)" } else { "" }
+            );
+        }
+    }
+    Ok(())
+}
+
+/// Run one generation from resolved options and return its summary. `record_dir` is
+/// the folder the outputs will finally live in, when it differs from `--out` (batch
+/// jobs write into a temporary folder that is renamed when complete).
+pub fn execute(
+    a: &GenerateArgs,
+    base: Option<&Path>,
+    progress: &dyn cempack::progress::Progress,
+    record_dir: Option<&Path>,
+) -> anyhow::Result<cempack::summary::Summary> {
+    let start = Instant::now();
+    let job = job_from(a, base)?;
+    let out = output_spec(a);
     if out.write.ids == IdScheme::Cemhyd3d && job.lattice.dims != [100, 100, 100] {
         bail!("--ids cemhyd3d needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images");
     }
-    if a.dry_run {
-        return dry_run(&job);
-    }
+    check_memory(a, &job)?;
     out.check()?;
-    let bar = Bar::new(a.quiet || a.json);
-    let g = generate::run(&job, &bar);
-    bar.finish();
-    let g = g?;
-    let mut paths: Vec<String> = generate::write_images(&g, &out, a.threads)?
+    let g = generate::run(&job, progress)?;
+    generate::write_images(&g, &out, a.threads)?;
+    let shown = OutputSpec {
+        dir: record_dir
+            .map(Path::to_path_buf)
+            .unwrap_or_else(|| out.dir.clone()),
+        ..out.clone()
+    };
+    let paths: Vec<String> = shown
+        .paths()
         .iter()
         .map(|p| p.display().to_string())
         .collect();
-    let json_path = out.paths()[3].clone();
-    paths.push(json_path.display().to_string());
-    let summary = generate::summarize(
-        &g,
-        resolved_config(&a, &job),
-        paths,
-        start.elapsed().as_secs_f64(),
-    );
-    generate::write_summary(&json_path, &summary)?;
+    let mut config = resolved_config(a, &job);
+    if let (Some(m), Some(d)) = (config.as_object_mut(), record_dir) {
+        m.insert("out".into(), d.display().to_string().into());
+    }
+    let summary = generate::summarize(&g, config, paths, start.elapsed().as_secs_f64());
+    generate::write_summary(&out.paths()[3], &summary)?;
+    Ok(summary)
+}
+
+pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
+    let (a, base) = with_config(a)?;
+    if a.dry_run {
+        let job = job_from(&a, base.as_deref())?;
+        return dry_run(&job);
+    }
+    let bar = Bar::new(a.quiet || a.json);
+    let summary = execute(&a, base.as_deref(), &bar, None);
+    bar.finish();
+    let summary = summary?;
     for w in &summary.warnings {
         eprintln!("warning: {w}");
     }
@@ -331,14 +410,14 @@ pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
     } else if !a.quiet {
         eprintln!(
             "wrote {} ({}x{}x{}, solid fraction {:.4}, w/c {:.3}, {} particles, seed {}) in {:.2} s",
-            out.dir.join(&out.name).display(),
-            job.lattice.dims[0],
-            job.lattice.dims[1],
-            job.lattice.dims[2],
+            a.out.join(&a.name).display(),
+            summary.dims[0],
+            summary.dims[1],
+            summary.dims[2],
             summary.solid_fraction,
             summary.wc_ratio,
             summary.particles,
-            job.seed,
+            summary.seed,
             summary.wall_seconds
         );
     }
@@ -375,10 +454,11 @@ fn dry_run(job: &Job) -> anyhow::Result<()> {
             );
         }
     }
-    let bytes = n as u64 * 5 + particles as u64 * 48;
+    let est = generate::estimate(job)?;
     println!(
-        "{particles} particles; estimated peak memory {:.0} MB (phase + particle images, particle list)",
-        bytes as f64 / 1e6 + 8.0
+        "{particles} particles; estimated peak memory {:.0} MB, time {:.1} s (2-core reference machine)",
+        est.peak_bytes as f64 / 1e6,
+        est.seconds
     );
     Ok(())
 }

@@ -689,3 +689,20 @@ fn dispersion_keeps_particles_apart() {
         .count();
     assert!(touching0 > 0);
 }
+
+#[test]
+fn error_job_larger_than_max_memory() {
+    let e = run_err("e-mem", &["--size", "400", "--max-memory", "100M"]);
+    assert!(
+        e.contains(
+            "the job needs about 0.43 GB of memory (estimated) but --max-memory allows 0.10 GB"
+        ),
+        "{e}"
+    );
+    let o = cempack(&["generate", "--size", "1000", "--dry-run"]);
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("box 1000x1000x1000") && text.contains("estimated peak memory"),
+        "{text}"
+    );
+}
