@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 
 mod analyze;
+mod batch;
 mod config_file;
 mod generate;
 pub mod progress;
@@ -21,6 +22,8 @@ pub struct Cli {
 enum Command {
     /// Generate a microstructure (.img, .pimg, particle list and summary) from a PSD and a w/c ratio.
     Generate(Box<generate::GenerateArgs>),
+    /// Run a parameter study from a plan (resumable; sliceable for SLURM arrays / GNU parallel).
+    Batch(batch::BatchArgs),
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
 }
@@ -30,5 +33,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(*a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Batch(a) => batch::run(a),
     }
 }

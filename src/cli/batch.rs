@@ -1,0 +1,1040 @@
+//! `cempack batch PLAN.toml`: parameter studies, resumable, sliceable for SLURM job
+//! arrays or GNU parallel. Plan and manifest specs: `formats/batch-plan.md`,
+//! `formats/manifest.md`.
+
+use super::generate::{self as gen, GenerateArgs};
+use super::progress::Bar;
+use anyhow::{bail, Context};
+use clap::{Args, CommandFactory, Parser};
+use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::sync::Mutex;
+use std::time::Instant;
+
+/// Options of `cempack batch`.
+#[derive(Debug, Args)]
+pub struct BatchArgs {
+    /// The plan (TOML): a [generate] table of base options, a [sweep] table of arrays,
+    /// `replicates`, the master `seed`, or `jobs = "FILE.csv"`.
+    pub plan: PathBuf,
+    /// Folder holding one sub-folder per job and the manifest.
+    #[arg(long, value_name = "DIR", default_value = "cempack-batch")]
+    pub out: PathBuf,
+    /// Jobs run in parallel.
+    #[arg(long, default_value_t = 1)]
+    pub jobs: usize,
+    /// Threads given to each job.
+    #[arg(long, default_value_t = 1)]
+    pub threads_per_job: usize,
+    /// Run only slice I of --task-count slices (jobs I, I+N, I+2N, ... in plan order).
+    #[arg(long, value_name = "I", env = "SLURM_ARRAY_TASK_ID")]
+    pub task_index: Option<usize>,
+    /// Number of slices.
+    #[arg(long, value_name = "N", env = "SLURM_ARRAY_TASK_COUNT")]
+    pub task_count: Option<usize>,
+    /// Gather the per-slice manifests into manifest.csv and manifest.json.
+    #[arg(long)]
+    pub merge: bool,
+    /// Print an sbatch job-array script for the plan (one array task per slice).
+    #[arg(long)]
+    pub emit_slurm: bool,
+    /// List the jobs with their seeds and estimated memory and time; run nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Memory all parallel jobs together may use [default: the memory available now].
+    #[arg(long, value_name = "SIZE")]
+    pub max_memory: Option<String>,
+    /// No progress bar.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+#[derive(Parser)]
+#[command(name = "generate")]
+struct Reparse {
+    #[command(flatten)]
+    args: GenerateArgs,
+}
+
+/// Keys a plan may not set in [generate] or [sweep]: the batch owns them.
+const RESERVED: &[&str] = &[
+    "out",
+    "config",
+    "force",
+    "json",
+    "dry-run",
+    "quiet",
+    "threads",
+    "seed",
+    "max-memory",
+];
+
+/// One planned job.
+#[derive(Debug, Clone)]
+struct PlannedJob {
+    index: usize,
+    id: String,
+    replicate: u32,
+    seed: u64,
+    /// Every option of the job (base and sweep), key -> value(s) as written.
+    params: BTreeMap<String, Vec<String>>,
+}
+
+/// A parsed plan.
+struct Plan {
+    path: PathBuf,
+    dir: PathBuf,
+    seed: u64,
+    replicates: u32,
+    jobs: Vec<PlannedJob>,
+}
+
+/// The job record `job.json` in each job folder.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+struct JobRecord {
+    id: String,
+    index: usize,
+    replicate: u32,
+    seed: u64,
+    params: BTreeMap<String, Vec<String>>,
+    cempack_version: String,
+    command: String,
+    solid_fraction: f64,
+    porosity: f64,
+    wc_ratio: f64,
+    cof: Option<f64>,
+    packing_fraction: Option<f64>,
+    coordination: Option<f64>,
+    particles: usize,
+    seconds: f64,
+    outputs: Vec<String>,
+    sha256: BTreeMap<String, String>,
+}
+
+/// A row of the manifest.
+#[derive(Debug, Clone, Serialize, Deserialize, PartialEq)]
+struct ManifestRow {
+    index: usize,
+    id: String,
+    status: String,
+    replicate: u32,
+    seed: u64,
+    params: BTreeMap<String, Vec<String>>,
+    solid_fraction: Option<f64>,
+    porosity: Option<f64>,
+    wc_ratio: Option<f64>,
+    cof: Option<f64>,
+    packing_fraction: Option<f64>,
+    coordination: Option<f64>,
+    particles: Option<usize>,
+    seconds: Option<f64>,
+    outputs: Vec<String>,
+    sha256: BTreeMap<String, String>,
+    error: Option<String>,
+}
+
+#[derive(Debug, Clone, Serialize, Deserialize)]
+struct Manifest {
+    schema_version: u32,
+    cempack_version: String,
+    plan: String,
+    seed: u64,
+    replicates: u32,
+    jobs: usize,
+    slice: Option<[usize; 2]>,
+    rows: Vec<ManifestRow>,
+}
+
+fn line_of(text: &str, section: Option<&str>, key: &str) -> usize {
+    let mut in_section = section.is_none();
+    for (i, l) in text.lines().enumerate() {
+        let t = l.trim();
+        if t.starts_with('[') {
+            in_section = section.map(|s| t == format!("[{s}]")).unwrap_or(false);
+            continue;
+        }
+        if in_section {
+            if let Some(rest) = t.strip_prefix(key) {
+                if rest.trim_start().starts_with('=') {
+                    return i + 1;
+                }
+            }
+        }
+    }
+    0
+}
+
+fn scalar(v: &toml::Value) -> Option<String> {
+    match v {
+        toml::Value::String(s) => Some(s.clone()),
+        toml::Value::Integer(i) => Some(i.to_string()),
+        toml::Value::Float(f) => Some(f.to_string()),
+        toml::Value::Boolean(b) => Some(b.to_string()),
+        _ => None,
+    }
+}
+
+/// Values of one option: scalars give one value, arrays (repeatable flags) several.
+fn values(v: &toml::Value) -> Option<Vec<String>> {
+    match v {
+        toml::Value::Array(a) => a.iter().map(scalar).collect(),
+        other => scalar(other).map(|s| vec![s]),
+    }
+}
+
+fn slug(s: &str) -> String {
+    let t: String = s
+        .chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                c
+            } else {
+                '-'
+            }
+        })
+        .collect();
+    let t = match t.strip_prefix('-') {
+        Some(rest) if rest.starts_with(|c: char| c.is_ascii_digit()) => format!("m{rest}"),
+        _ => t.trim_matches('-').to_string(),
+    };
+    // A path keeps only its file name.
+    let base = if s.contains(['/', '\\']) {
+        Path::new(s)
+            .file_name()
+            .map(|f| slug(&f.to_string_lossy()))
+            .unwrap_or(t)
+    } else {
+        t
+    };
+    base.chars().take(24).collect()
+}
+
+fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+fn canonical(params: &BTreeMap<String, Vec<String>>, replicate: u32) -> String {
+    let mut s = String::new();
+    for (k, v) in params {
+        s.push_str(k);
+        s.push('=');
+        s.push_str(&v.join("\u{1f}"));
+        s.push('\n');
+    }
+    s.push_str(&format!("replicate={replicate}\n"));
+    s
+}
+
+/// The arguments of a job for the generate parser.
+fn job_argv(params: &BTreeMap<String, Vec<String>>) -> Vec<String> {
+    let mut argv = vec!["generate".to_string()];
+    for (k, vs) in params {
+        for v in vs {
+            match v.as_str() {
+                "true" => argv.push(format!("--{k}")),
+                "false" => {}
+                _ => argv.push(format!("--{k}={v}")),
+            }
+        }
+    }
+    argv
+}
+
+fn read_plan(path: &Path) -> anyhow::Result<Plan> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the plan", path.display()))?;
+    let p = path.display();
+    let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+        let line = e
+            .span()
+            .map(|s| text[..s.start.min(text.len())].lines().count().max(1))
+            .unwrap_or(0);
+        anyhow::anyhow!("{p}:{line}: {}", e.message())
+    })?;
+    let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
+    let known = super::config_file::long_flags(&Reparse::command());
+    let mut seed = 1u64;
+    let mut replicates = 1u32;
+    let mut base: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    let mut sweep: Vec<(String, Vec<Vec<String>>)> = Vec::new();
+    let mut csv_rows: Option<Vec<BTreeMap<String, Vec<String>>>> = None;
+    let check_key = |section: &str, key: &str| -> anyhow::Result<String> {
+        let flag = key.replace('_', "-");
+        let line = line_of(&text, Some(section), key);
+        if RESERVED.contains(&flag.as_str()) {
+            bail!("{p}:{line}: {key}: set by the batch itself and not allowed in [{section}] (the master seed is the top-level `seed`; threads come from --threads-per-job)");
+        }
+        if !known.contains(&flag) {
+            bail!("{p}:{line}: {key}: unknown key in [{section}]; the keys are the flags of `cempack generate` without dashes");
+        }
+        Ok(flag)
+    };
+    for (key, value) in &table {
+        let line = line_of(&text, None, key);
+        match key.as_str() {
+            "seed" => {
+                seed = value
+                    .as_integer()
+                    .filter(|&v| v >= 0)
+                    .with_context(|| format!("{p}:{line}: seed: must be a non-negative integer"))? as u64
+            }
+            "replicates" => {
+                replicates = value
+                    .as_integer()
+                    .filter(|v| (1..=1_000_000).contains(v))
+                    .with_context(|| format!("{p}:{line}: replicates: must be a positive integer"))? as u32
+            }
+            "generate" => {
+                let t = value.as_table().with_context(|| format!("{p}:{line}: generate: must be a table [generate]"))?;
+                for (k, v) in t {
+                    let flag = check_key("generate", k)?;
+                    let vs = values(v).with_context(|| format!("{p}:{}: {k}: expected a string, number, boolean or array of them", line_of(&text, Some("generate"), k)))?;
+                    base.insert(flag, vs);
+                }
+            }
+            "pack" => bail!("{p}:{line}: pack: [pack] plans need the packing engine's `cempack pack` command, which this version does not have; use [generate]"),
+            "sweep" => {
+                let t = value.as_table().with_context(|| format!("{p}:{line}: sweep: must be a table [sweep]"))?;
+                for (k, v) in t {
+                    let kl = line_of(&text, Some("sweep"), k);
+                    let flag = check_key("sweep", k)?;
+                    let arr = v.as_array().with_context(|| format!("{p}:{kl}: {k}: a sweep value must be an array"))?;
+                    if arr.is_empty() {
+                        bail!("{p}:{kl}: {k}: the sweep is empty");
+                    }
+                    let vals: Vec<Vec<String>> = arr
+                        .iter()
+                        .map(values)
+                        .collect::<Option<_>>()
+                        .with_context(|| format!("{p}:{kl}: {k}: sweep items must be strings, numbers, booleans or arrays of them"))?;
+                    sweep.push((flag, vals));
+                }
+            }
+            "jobs" => {
+                let f = value.as_str().with_context(|| format!("{p}:{line}: jobs: must be the path of a CSV file"))?;
+                let csv = dir.join(f);
+                csv_rows = Some(read_jobs_csv(&csv, &known)?);
+            }
+            other => bail!("{p}:{line}: {other}: unknown key; a plan has seed, replicates, jobs, [generate] and [sweep]"),
+        }
+    }
+    if csv_rows.is_some() && !sweep.is_empty() {
+        bail!("{p}: a plan takes either [sweep] or jobs = \"FILE.csv\", not both");
+    }
+    for (k, _) in &sweep {
+        if base.contains_key(k) {
+            bail!(
+                "{p}:{}: {k}: set in both [generate] and [sweep]",
+                line_of(&text, Some("sweep"), k)
+            );
+        }
+    }
+    // The points: cartesian product of the sweep (first key outermost), or CSV rows.
+    let mut points: Vec<BTreeMap<String, Vec<String>>> = vec![BTreeMap::new()];
+    if let Some(rows) = csv_rows {
+        points = rows;
+    } else {
+        for (k, vals) in &sweep {
+            let mut next = Vec::new();
+            for pt in &points {
+                for v in vals {
+                    let mut q = pt.clone();
+                    q.insert(k.clone(), v.clone());
+                    next.push(q);
+                }
+            }
+            points = next;
+        }
+    }
+    let sweep_keys: Vec<String> = if sweep.is_empty() {
+        points
+            .first()
+            .map(|p| p.keys().cloned().collect())
+            .unwrap_or_default()
+    } else {
+        sweep.iter().map(|(k, _)| k.clone()).collect()
+    };
+    let mut jobs = Vec::new();
+    let mut ids = std::collections::HashSet::new();
+    for pt in points {
+        let mut params = base.clone();
+        for (k, v) in &pt {
+            if params.contains_key(k) && !sweep.is_empty() {
+                bail!("{p}: {k} is set twice");
+            }
+            params.insert(k.clone(), v.clone());
+        }
+        for r in 1..=replicates {
+            let canon = canonical(&params, r);
+            let digest = {
+                use sha2::Digest;
+                sha2::Sha256::digest(canon.as_bytes())
+            };
+            let mut name: Vec<String> = sweep_keys
+                .iter()
+                .filter_map(|k| {
+                    params
+                        .get(k)
+                        .map(|v| format!("{}-{}", slug(k), slug(&v.join("+"))))
+                })
+                .collect();
+            name.push(format!("r{r}"));
+            let id = format!("{}-{}", name.join("_"), &hex(&digest)[..8]);
+            if !ids.insert(id.clone()) {
+                bail!("{p}: two jobs have the same parameters ({id})");
+            }
+            let job_seed = cempack::rng::derive_seed(seed, &canon);
+            jobs.push(PlannedJob {
+                index: jobs.len(),
+                id,
+                replicate: r,
+                seed: job_seed,
+                params: params.clone(),
+            });
+        }
+    }
+    // Every job must parse and resolve: bad values are plan errors naming the key.
+    for job in &jobs {
+        let argv = job_argv(&job.params);
+        let parsed = Reparse::try_parse_from(&argv).map_err(|e| {
+            let msg = e.to_string();
+            let key = msg
+                .split("'--")
+                .nth(1)
+                .and_then(|r| r.split([' ', '\'', '=']).next())
+                .unwrap_or("")
+                .to_string();
+            let line =
+                line_of(&text, Some("sweep"), &key).max(line_of(&text, Some("generate"), &key));
+            anyhow::anyhow!(
+                "{p}:{line}: {key}: {}",
+                msg.lines()
+                    .next()
+                    .unwrap_or("")
+                    .trim_start_matches("error: ")
+            )
+        })?;
+        let job_spec = gen::job_from(&parsed.args, Some(&dir)).and_then(|j| {
+            cempack::generate::solid_fraction_of(&j)?;
+            Ok(j)
+        });
+        if let Err(e) = job_spec {
+            let msg = format!("{e:#}");
+            let key = [
+                "wc",
+                "solid-fraction",
+                "porosity",
+                "size",
+                "phase",
+                "psd",
+                "resolution",
+                "max-diameter-um",
+                "threads",
+                "dispersion",
+            ]
+            .into_iter()
+            .find(|k| msg.contains(&format!("invalid {k}")) || msg.contains(&format!("--{k}")))
+            .unwrap_or("");
+            let line =
+                line_of(&text, Some("sweep"), key).max(line_of(&text, Some("generate"), key));
+            bail!("{p}:{line}: {key}: job {}: {msg}", job.id);
+        }
+    }
+    if jobs.is_empty() {
+        bail!("{p}: the plan has no jobs");
+    }
+    Ok(Plan {
+        path: path.to_path_buf(),
+        dir,
+        seed,
+        replicates,
+        jobs,
+    })
+}
+
+fn read_jobs_csv(
+    path: &Path,
+    known: &[String],
+) -> anyhow::Result<Vec<BTreeMap<String, Vec<String>>>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the jobs file", path.display()))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
+    let (_, header) = lines
+        .next()
+        .with_context(|| format!("{}: the jobs file is empty", path.display()))?;
+    let keys: Vec<String> = header
+        .split(',')
+        .map(|k| k.trim().replace('_', "-"))
+        .collect();
+    for k in &keys {
+        if RESERVED.contains(&k.as_str()) || !known.contains(k) {
+            bail!(
+                "{}:1: {k}: not a flag of `cempack generate` a job may set",
+                path.display()
+            );
+        }
+    }
+    let mut rows = Vec::new();
+    for (i, l) in lines {
+        let f: Vec<&str> = l.split(',').map(str::trim).collect();
+        if f.len() != keys.len() {
+            bail!(
+                "{}:{}: row: expected {} fields, found {}",
+                path.display(),
+                i + 1,
+                keys.len(),
+                f.len()
+            );
+        }
+        let mut m = BTreeMap::new();
+        for (k, v) in keys.iter().zip(f) {
+            if !v.is_empty() {
+                m.insert(k.clone(), v.split(';').map(str::to_string).collect());
+            }
+        }
+        rows.push(m);
+    }
+    if rows.is_empty() {
+        bail!("{}: the jobs file has no rows", path.display());
+    }
+    Ok(rows)
+}
+
+fn sha256_file(path: &Path) -> anyhow::Result<String> {
+    use sha2::Digest;
+    use std::io::Read;
+    let mut f =
+        std::fs::File::open(path).with_context(|| format!("{}: cannot read", path.display()))?;
+    let mut h = sha2::Sha256::new();
+    let mut buf = vec![0u8; 1 << 20];
+    loop {
+        let n = f.read(&mut buf)?;
+        if n == 0 {
+            break;
+        }
+        h.update(&buf[..n]);
+    }
+    Ok(hex(&h.finalize()))
+}
+
+fn temp_dir_of(out: &Path, id: &str) -> PathBuf {
+    out.join(format!(".{id}.tmp-{}", std::process::id()))
+}
+
+/// Run one job into a temporary folder, record it, rename it into place.
+fn run_job(
+    plan: &Plan,
+    job: &PlannedJob,
+    out: &Path,
+    threads: usize,
+    max_memory: Option<u64>,
+) -> anyhow::Result<JobRecord> {
+    let final_dir = out.join(&job.id);
+    let tmp = temp_dir_of(out, &job.id);
+    let _ = std::fs::remove_dir_all(&tmp);
+    std::fs::create_dir_all(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
+    let result = (|| -> anyhow::Result<JobRecord> {
+        let start = Instant::now();
+        let mut argv = job_argv(&job.params);
+        argv.extend([
+            "--seed".into(),
+            job.seed.to_string(),
+            "--out".into(),
+            tmp.display().to_string(),
+            "--threads".into(),
+            threads.to_string(),
+            "--quiet".into(),
+            "--force".into(),
+        ]);
+        if let Some(m) = max_memory {
+            argv.extend(["--max-memory".into(), m.to_string()]);
+        }
+        let a = Reparse::try_parse_from(&argv)?.args;
+        let summary = gen::execute(
+            &a,
+            Some(&plan.dir),
+            &cempack::progress::Silent,
+            Some(&final_dir),
+        )?;
+        let mut sha256 = BTreeMap::new();
+        let mut outputs = Vec::new();
+        for p in &summary.outputs {
+            let name = Path::new(p)
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned())
+                .unwrap_or_default();
+            sha256.insert(name.clone(), sha256_file(&tmp.join(&name))?);
+            outputs.push(format!("{}/{}", job.id, name));
+        }
+        let record = JobRecord {
+            id: job.id.clone(),
+            index: job.index,
+            replicate: job.replicate,
+            seed: job.seed,
+            params: job.params.clone(),
+            cempack_version: cempack::VERSION.into(),
+            command: "generate".into(),
+            solid_fraction: summary.solid_fraction,
+            porosity: summary.porosity,
+            wc_ratio: summary.wc_ratio,
+            cof: None,
+            packing_fraction: None,
+            coordination: None,
+            particles: summary.particles,
+            seconds: start.elapsed().as_secs_f64(),
+            outputs,
+            sha256,
+        };
+        cempack::io::atomic::write_file(&tmp.join("job.json"), |w| {
+            serde_json::to_writer_pretty(&mut *w, &record)
+                .map_err(|e| cempack::Error::invalid("job", e.to_string()))?;
+            Ok(())
+        })?;
+        if final_dir.exists() {
+            std::fs::remove_dir_all(&final_dir)
+                .with_context(|| format!("{}: cannot replace", final_dir.display()))?;
+        }
+        std::fs::rename(&tmp, &final_dir)
+            .with_context(|| format!("{}: cannot rename into place", final_dir.display()))?;
+        Ok(record)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_dir_all(&tmp);
+    }
+    result
+}
+
+/// The record of a complete job folder whose parameters and version match the plan.
+fn completed(out: &Path, job: &PlannedJob) -> Option<JobRecord> {
+    let text = std::fs::read_to_string(out.join(&job.id).join("job.json")).ok()?;
+    let r: JobRecord = serde_json::from_str(&text).ok()?;
+    (r.params == job.params
+        && r.seed == job.seed
+        && r.cempack_version == cempack::VERSION
+        && r.command == "generate")
+        .then_some(r)
+}
+
+fn failure_path(out: &Path, id: &str) -> PathBuf {
+    out.join(format!("{id}.failed.txt"))
+}
+
+fn row_of(out: &Path, job: &PlannedJob) -> ManifestRow {
+    let mut row = ManifestRow {
+        index: job.index,
+        id: job.id.clone(),
+        status: "missing".into(),
+        replicate: job.replicate,
+        seed: job.seed,
+        params: job.params.clone(),
+        solid_fraction: None,
+        porosity: None,
+        wc_ratio: None,
+        cof: None,
+        packing_fraction: None,
+        coordination: None,
+        particles: None,
+        seconds: None,
+        outputs: vec![],
+        sha256: BTreeMap::new(),
+        error: None,
+    };
+    if let Some(r) = completed(out, job) {
+        row.status = "done".into();
+        row.solid_fraction = Some(r.solid_fraction);
+        row.porosity = Some(r.porosity);
+        row.wc_ratio = Some(r.wc_ratio);
+        row.cof = r.cof;
+        row.packing_fraction = r.packing_fraction;
+        row.coordination = r.coordination;
+        row.particles = Some(r.particles);
+        row.seconds = Some(r.seconds);
+        row.outputs = r.outputs;
+        row.sha256 = r.sha256;
+    } else if let Ok(e) = std::fs::read_to_string(failure_path(out, &job.id)) {
+        row.status = "failed".into();
+        row.error = Some(e.trim().to_string());
+    }
+    row
+}
+
+fn csv_field(s: &str) -> String {
+    if s.contains([',', '"', '\n']) {
+        format!("\"{}\"", s.replace('"', "\"\""))
+    } else {
+        s.to_string()
+    }
+}
+
+fn write_manifest(out: &Path, stem: &str, m: &Manifest) -> anyhow::Result<()> {
+    let keys: std::collections::BTreeSet<String> = m
+        .rows
+        .iter()
+        .flat_map(|r| r.params.keys().cloned())
+        .collect();
+    let opt = |v: Option<f64>| v.map(|x| x.to_string()).unwrap_or_default();
+    cempack::io::atomic::write_file(&out.join(format!("{stem}.csv")), |w| {
+        use std::io::Write;
+        let mut head = vec!["index", "id", "status", "replicate", "seed"]
+            .into_iter()
+            .map(String::from)
+            .collect::<Vec<_>>();
+        head.extend(keys.iter().cloned());
+        head.extend(
+            [
+                "solid_fraction",
+                "porosity",
+                "wc_ratio",
+                "cof",
+                "packing_fraction",
+                "coordination",
+                "particles",
+                "seconds",
+                "outputs",
+                "sha256",
+                "error",
+            ]
+            .map(String::from),
+        );
+        writeln!(w, "{}", head.join(","))?;
+        for r in &m.rows {
+            let mut f = vec![
+                r.index.to_string(),
+                r.id.clone(),
+                r.status.clone(),
+                r.replicate.to_string(),
+                r.seed.to_string(),
+            ];
+            for k in &keys {
+                f.push(r.params.get(k).map(|v| v.join(";")).unwrap_or_default());
+            }
+            f.extend([
+                opt(r.solid_fraction),
+                opt(r.porosity),
+                opt(r.wc_ratio),
+                opt(r.cof),
+                opt(r.packing_fraction),
+                opt(r.coordination),
+                r.particles.map(|p| p.to_string()).unwrap_or_default(),
+                opt(r.seconds),
+                r.outputs.join(";"),
+                r.sha256
+                    .iter()
+                    .map(|(k, v)| format!("{k}:{v}"))
+                    .collect::<Vec<_>>()
+                    .join(";"),
+                r.error.clone().unwrap_or_default(),
+            ]);
+            writeln!(
+                w,
+                "{}",
+                f.iter().map(|x| csv_field(x)).collect::<Vec<_>>().join(",")
+            )?;
+        }
+        Ok(())
+    })?;
+    cempack::io::atomic::write_file(&out.join(format!("{stem}.json")), |w| {
+        serde_json::to_writer_pretty(&mut *w, m)
+            .map_err(|e| cempack::Error::invalid("manifest", e.to_string()))?;
+        Ok(())
+    })?;
+    Ok(())
+}
+
+fn slice_of(a: &BatchArgs) -> anyhow::Result<Option<[usize; 2]>> {
+    match (a.task_index, a.task_count) {
+        (None, None) => Ok(None),
+        (None, Some(n)) if a.merge || a.emit_slurm => Ok(Some([0, n])),
+        (Some(i), Some(n)) => {
+            if n == 0 || i >= n {
+                bail!("--task-index {i} must be below --task-count {n}");
+            }
+            Ok(Some([i, n]))
+        }
+        (Some(_), None) => bail!("--task-index needs --task-count"),
+        (None, Some(_)) => bail!("--task-count needs --task-index (or SLURM_ARRAY_TASK_ID)"),
+    }
+}
+
+fn manifest_of(plan: &Plan, slice: Option<[usize; 2]>, rows: Vec<ManifestRow>) -> Manifest {
+    Manifest {
+        schema_version: 1,
+        cempack_version: cempack::VERSION.into(),
+        plan: plan.path.display().to_string(),
+        seed: plan.seed,
+        replicates: plan.replicates,
+        jobs: plan.jobs.len(),
+        slice,
+        rows,
+    }
+}
+
+pub fn run(a: BatchArgs) -> anyhow::Result<()> {
+    let plan = read_plan(&a.plan)?;
+    if a.jobs == 0 || a.threads_per_job == 0 {
+        bail!("--jobs and --threads-per-job must be at least 1");
+    }
+    let slice = slice_of(&a)?;
+    if a.emit_slurm {
+        return emit_slurm(&a, &plan, slice.map(|s| s[1]).unwrap_or(1));
+    }
+    if a.merge {
+        return merge(&a, &plan);
+    }
+    let mine: Vec<&PlannedJob> = plan
+        .jobs
+        .iter()
+        .filter(|j| slice.map(|[i, n]| j.index % n == i).unwrap_or(true))
+        .collect();
+    let limit = match &a.max_memory {
+        Some(s) => Some(gen::parse_memory(s)?),
+        None => gen::available_memory(),
+    };
+    let per_job = limit.map(|l| l / a.jobs as u64);
+    if a.dry_run {
+        let mut total_s = 0.0;
+        for j in &mine {
+            let parsed = Reparse::try_parse_from(job_argv(&j.params))?.args;
+            let est = cempack::generate::estimate(&gen::job_from(&parsed, Some(&plan.dir))?)?;
+            total_s += est.seconds;
+            println!(
+                "{:>5} {}  seed {}  ~{:.0} MB  ~{:.1} s  {}",
+                j.index,
+                j.id,
+                j.seed,
+                est.peak_bytes as f64 / 1e6,
+                est.seconds,
+                job_argv(&j.params)[1..].join(" ")
+            );
+        }
+        println!(
+            "{} jobs; ~{:.0} s of work, ~{:.0} s wall with --jobs {}",
+            mine.len(),
+            total_s,
+            total_s / a.jobs as f64,
+            a.jobs
+        );
+        return Ok(());
+    }
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("{}: cannot create", a.out.display()))?;
+    // Stale temporary folders of killed runs are never complete jobs: remove them.
+    if let Ok(rd) = std::fs::read_dir(&a.out) {
+        for e in rd.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.')
+                && name.contains(".tmp-")
+                && mine
+                    .iter()
+                    .any(|j| name.starts_with(&format!(".{}.tmp-", j.id)))
+            {
+                let _ = std::fs::remove_dir_all(e.path());
+            }
+        }
+    }
+    let todo: Vec<&PlannedJob> = mine
+        .iter()
+        .copied()
+        .filter(|j| completed(&a.out, j).is_none())
+        .collect();
+    let skipped = mine.len() - todo.len();
+    let abort_after: Option<usize> = std::env::var("CEMPACK_BATCH_ABORT_AFTER")
+        .ok()
+        .and_then(|v| v.parse().ok());
+    let next = AtomicUsize::new(0);
+    let done = AtomicUsize::new(0);
+    let failed = AtomicUsize::new(0);
+    let running = AtomicUsize::new(0);
+    let errors = Mutex::new(Vec::new());
+    let bar = Bar::new(a.quiet);
+    let start = Instant::now();
+    let report = |bar: &Bar| {
+        use cempack::progress::Progress;
+        let d = done.load(Ordering::SeqCst);
+        let f = failed.load(Ordering::SeqCst);
+        let finished = d + f;
+        let eta = if finished > 0 {
+            start.elapsed().as_secs_f64() / finished as f64 * (todo.len() - finished) as f64
+        } else {
+            f64::NAN
+        };
+        bar.update(
+            "batch",
+            finished as u64,
+            todo.len() as u64,
+            &format!(
+                "done {d}, failed {f}, running {}, skipped {skipped}, ~{eta:.0} s left",
+                running.load(Ordering::SeqCst)
+            ),
+        );
+    };
+    std::thread::scope(|s| {
+        for _ in 0..a.jobs.min(todo.len().max(1)) {
+            s.spawn(|| loop {
+                let k = next.fetch_add(1, Ordering::SeqCst);
+                let Some(job) = todo.get(k) else { break };
+                running.fetch_add(1, Ordering::SeqCst);
+                report(&bar);
+                let r = run_job(&plan, job, &a.out, a.threads_per_job, per_job);
+                running.fetch_sub(1, Ordering::SeqCst);
+                match r {
+                    Ok(_) => {
+                        let _ = std::fs::remove_file(failure_path(&a.out, &job.id));
+                        let n = done.fetch_add(1, Ordering::SeqCst) + 1;
+                        if abort_after == Some(n) {
+                            // Testing hook: die like a killed process, with other jobs mid-write.
+                            std::process::abort();
+                        }
+                    }
+                    Err(e) => {
+                        failed.fetch_add(1, Ordering::SeqCst);
+                        let msg = format!("{e:#}");
+                        let _ =
+                            cempack::io::atomic::write_file(&failure_path(&a.out, &job.id), |w| {
+                                use std::io::Write;
+                                writeln!(w, "{msg}")?;
+                                Ok(())
+                            });
+                        errors.lock().unwrap().push((job.id.clone(), msg));
+                    }
+                }
+                report(&bar);
+            });
+        }
+    });
+    bar.finish();
+    let rows: Vec<ManifestRow> = mine.iter().map(|j| row_of(&a.out, j)).collect();
+    let stem = match slice {
+        Some([i, n]) => format!("manifest.slice-{i}-of-{n}"),
+        None => "manifest".to_string(),
+    };
+    write_manifest(&a.out, &stem, &manifest_of(&plan, slice, rows))?;
+    let errors = errors.into_inner().unwrap();
+    for (id, e) in &errors {
+        eprintln!("job {id} failed: {e}");
+    }
+    if !a.quiet {
+        eprintln!(
+            "{} jobs: {} run, {} already complete, {} failed; manifest {}",
+            mine.len(),
+            done.load(Ordering::SeqCst),
+            skipped,
+            errors.len(),
+            a.out.join(format!("{stem}.csv")).display()
+        );
+    }
+    if !errors.is_empty() {
+        bail!(
+            "{} of {} jobs failed (see {})",
+            errors.len(),
+            mine.len(),
+            a.out.join(format!("{stem}.csv")).display()
+        );
+    }
+    Ok(())
+}
+
+fn merge(a: &BatchArgs, plan: &Plan) -> anyhow::Result<()> {
+    let mut rows: BTreeMap<usize, ManifestRow> = BTreeMap::new();
+    let mut found = 0;
+    for e in std::fs::read_dir(&a.out)
+        .with_context(|| format!("{}: cannot read", a.out.display()))?
+        .flatten()
+    {
+        let name = e.file_name().to_string_lossy().into_owned();
+        if name.starts_with("manifest.slice-") && name.ends_with(".json") {
+            found += 1;
+            let m: Manifest = serde_json::from_str(&std::fs::read_to_string(e.path())?)
+                .with_context(|| format!("{}: not a manifest", e.path().display()))?;
+            if m.plan != plan.path.display().to_string() && m.jobs != plan.jobs.len() {
+                bail!("{}: made from another plan", e.path().display());
+            }
+            for r in m.rows {
+                rows.insert(r.index, r);
+            }
+        }
+    }
+    if found == 0 {
+        bail!("{}: no manifest.slice-*.json to merge", a.out.display());
+    }
+    let missing: Vec<&str> = plan
+        .jobs
+        .iter()
+        .filter(|j| !rows.contains_key(&j.index))
+        .map(|j| j.id.as_str())
+        .collect();
+    if !missing.is_empty() {
+        bail!(
+            "{} of {} jobs are in no slice manifest (first: {}); run the missing slices first",
+            missing.len(),
+            plan.jobs.len(),
+            missing[0]
+        );
+    }
+    // Rows are re-read from the job folders, so the merged manifest matches the files.
+    let rows: Vec<ManifestRow> = plan.jobs.iter().map(|j| row_of(&a.out, j)).collect();
+    let bad = rows.iter().filter(|r| r.status != "done").count();
+    write_manifest(&a.out, "manifest", &manifest_of(plan, None, rows))?;
+    if !a.quiet {
+        eprintln!(
+            "merged {found} slice manifests: {} jobs, {bad} not done; {}",
+            plan.jobs.len(),
+            a.out.join("manifest.csv").display()
+        );
+    }
+    Ok(())
+}
+
+fn emit_slurm(a: &BatchArgs, plan: &Plan, tasks: usize) -> anyhow::Result<()> {
+    let abs = |p: &Path| {
+        std::fs::canonicalize(p)
+            .unwrap_or_else(|_| std::env::current_dir().unwrap_or_default().join(p))
+    };
+    let mut mem = 0u64;
+    let mut secs = 0.0f64;
+    for j in &plan.jobs {
+        let parsed = Reparse::try_parse_from(job_argv(&j.params))?.args;
+        let est = cempack::generate::estimate(&gen::job_from(&parsed, Some(&plan.dir))?)?;
+        mem = mem.max(est.peak_bytes);
+        secs += est.seconds;
+    }
+    let per_task_jobs = plan.jobs.len().div_ceil(tasks);
+    let minutes = ((secs / tasks as f64 / a.jobs as f64) * 3.0 / 60.0)
+        .ceil()
+        .max(10.0) as u64;
+    let name = plan
+        .path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "plan".into());
+    let out = abs(&a.out);
+    println!("#!/bin/bash");
+    println!(
+        "# cempack batch as a SLURM job array: {} jobs in {tasks} tasks (~{per_task_jobs} each).",
+        plan.jobs.len()
+    );
+    println!("# Submit: sbatch this.sh; then, when all tasks are done: cempack batch {} --out {} --task-count {tasks} --merge", abs(&plan.path).display(), out.display());
+    println!("#SBATCH --job-name=cempack-{name}");
+    println!("#SBATCH --array=0-{}", tasks - 1);
+    println!("#SBATCH --cpus-per-task={}", a.jobs * a.threads_per_job);
+    println!(
+        "#SBATCH --mem={}M",
+        (mem * a.jobs as u64).div_ceil(1 << 20) + 256
+    );
+    println!("#SBATCH --time={minutes}");
+    println!("#SBATCH --output={}/slurm-%A_%a.log", out.display());
+    println!("set -euo pipefail");
+    println!(
+        "cempack batch {} --out {} --jobs {} --threads-per-job {} --task-index \"$SLURM_ARRAY_TASK_ID\" --task-count {tasks} --quiet",
+        abs(&plan.path).display(),
+        out.display(),
+        a.jobs,
+        a.threads_per_job
+    );
+    Ok(())
+}

@@ -1,0 +1,336 @@
+//! `cempack batch`: a plan runs, survives a kill, resumes without redoing work, slices
+//! and merges to the same result, and every plan error names its key and line.
+
+use crate::common::{cempack, fixture, scratch, sha256, stderr};
+use std::collections::BTreeMap;
+use std::os::unix::fs::MetadataExt;
+use std::path::Path;
+use std::process::Command;
+
+fn manifest(dir: &Path) -> serde_json::Value {
+    serde_json::from_slice(&std::fs::read(dir.join("manifest.json")).unwrap()).unwrap()
+}
+
+/// Manifest rows without what legitimately differs between runs (timings, and the
+/// summary JSON's hash, which holds the wall time).
+fn stable_rows(m: &serde_json::Value) -> Vec<serde_json::Value> {
+    m["rows"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            let mut r = r.clone();
+            r.as_object_mut().unwrap().remove("seconds");
+            r["sha256"]
+                .as_object_mut()
+                .unwrap()
+                .remove("microstructure.json");
+            r
+        })
+        .collect()
+}
+
+fn check_manifest_matches_files(out: &Path, m: &serde_json::Value) {
+    for r in m["rows"].as_array().unwrap() {
+        assert_eq!(r["status"], "done", "{}", r["id"]);
+        for (name, hash) in r["sha256"].as_object().unwrap() {
+            let bytes = std::fs::read(out.join(r["id"].as_str().unwrap()).join(name)).unwrap();
+            assert_eq!(sha256(&bytes), hash.as_str().unwrap(), "{} {name}", r["id"]);
+        }
+    }
+}
+
+fn complete_folders(out: &Path) -> BTreeMap<String, u64> {
+    std::fs::read_dir(out)
+        .unwrap()
+        .flatten()
+        .filter(|e| e.path().is_dir() && !e.file_name().to_string_lossy().starts_with('.'))
+        .map(|e| {
+            assert!(
+                e.path().join("job.json").exists(),
+                "half-written job folder {:?}",
+                e.path()
+            );
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                e.metadata().unwrap().ino(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn killed_run_resumes_without_redoing_finished_jobs() {
+    let out = scratch("batch-kill");
+    let plan = fixture("plans/ok.toml");
+    let o = Command::new(env!("CARGO_BIN_EXE_cempack"))
+        .args([
+            "batch",
+            plan.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--jobs",
+            "2",
+            "--quiet",
+        ])
+        .env("CEMPACK_BATCH_ABORT_AFTER", "10")
+        .output()
+        .unwrap();
+    assert!(!o.status.success(), "the run should have been killed");
+    let before = complete_folders(&out);
+    assert!(
+        (10..24).contains(&before.len()),
+        "{} complete folders",
+        before.len()
+    );
+    assert!(!out.join("manifest.json").exists());
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains(&format!(
+            "24 jobs: {} run, {} already complete, 0 failed",
+            24 - before.len(),
+            before.len()
+        )),
+        "{}",
+        stderr(&o)
+    );
+    let after = complete_folders(&out);
+    assert_eq!(after.len(), 24);
+    for (id, ino) in &before {
+        assert_eq!(after.get(id), Some(ino), "job {id} was redone");
+    }
+    // No temporary folder is left, and the manifest matches the files.
+    assert!(std::fs::read_dir(&out)
+        .unwrap()
+        .flatten()
+        .all(|e| !e.file_name().to_string_lossy().contains(".tmp-")));
+    let m = manifest(&out);
+    assert_eq!(m["rows"].as_array().unwrap().len(), 24);
+    check_manifest_matches_files(&out, &m);
+    let csv = std::fs::read_to_string(out.join("manifest.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 25);
+    // Achieved values come from each job's summary.
+    for r in m["rows"].as_array().unwrap() {
+        let wc: f64 = r["params"]["wc"][0].as_str().unwrap().parse().unwrap();
+        assert!((r["wc_ratio"].as_f64().unwrap() - wc).abs() < 0.002);
+    }
+}
+
+#[test]
+fn slices_merge_to_the_same_result_as_one_run() {
+    let plan = fixture("plans/ok.toml");
+    let one = scratch("batch-one");
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        one.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let sliced = scratch("batch-sliced");
+    for i in 0..3 {
+        // The slice index comes from SLURM's environment, as in a job array.
+        let o = Command::new(env!("CARGO_BIN_EXE_cempack"))
+            .args([
+                "batch",
+                plan.to_str().unwrap(),
+                "--out",
+                sliced.to_str().unwrap(),
+                "--quiet",
+            ])
+            .env("SLURM_ARRAY_TASK_ID", i.to_string())
+            .env("SLURM_ARRAY_TASK_COUNT", "3")
+            .output()
+            .unwrap();
+        assert!(o.status.success(), "{}", stderr(&o));
+        assert!(sliced
+            .join(format!("manifest.slice-{i}-of-3.json"))
+            .exists());
+    }
+    // Merging before all slices exist would be refused; now all are there.
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        sliced.to_str().unwrap(),
+        "--task-count",
+        "3",
+        "--merge",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let a = manifest(&one);
+    let b = manifest(&sliced);
+    assert_eq!(stable_rows(&a), stable_rows(&b));
+    check_manifest_matches_files(&sliced, &b);
+}
+
+#[test]
+fn merge_refuses_missing_slices() {
+    let plan = fixture("plans/ok.toml");
+    let out = scratch("batch-merge-missing");
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--task-index",
+        "0",
+        "--task-count",
+        "3",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--task-count",
+        "3",
+        "--merge",
+    ]);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("16 of 24 jobs are in no slice manifest"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn seeds_are_stable_and_jobs_come_from_a_csv() {
+    let plan = fixture("plans/csv_jobs.toml");
+    let a = cempack(&["batch", plan.to_str().unwrap(), "--dry-run"]);
+    let b = cempack(&["batch", plan.to_str().unwrap(), "--dry-run"]);
+    assert!(a.status.success(), "{}", stderr(&a));
+    let text = String::from_utf8_lossy(&a.stdout);
+    assert_eq!(text, String::from_utf8_lossy(&b.stdout));
+    assert!(
+        text.contains("--phase=gypsum:0.05 --psd=cement152"),
+        "{text}"
+    );
+    assert!(text.contains("2 jobs;"), "{text}");
+    let out = scratch("batch-csv");
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&out);
+    let rows = m["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 2);
+    // The seed in each summary is the job's derived seed.
+    for r in rows {
+        let s: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(
+                out.join(r["id"].as_str().unwrap())
+                    .join("microstructure.json"),
+            )
+            .unwrap(),
+        )
+        .unwrap();
+        assert_eq!(s["seed"], r["seed"]);
+    }
+    assert_ne!(rows[0]["seed"], rows[1]["seed"]);
+}
+
+#[test]
+fn emit_slurm_prints_an_array_script() {
+    let plan = fixture("plans/ok.toml");
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--emit-slurm",
+        "--task-count",
+        "3",
+        "--jobs",
+        "2",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = String::from_utf8_lossy(&o.stdout);
+    assert!(s.starts_with("#!/bin/bash\n"));
+    for want in [
+        "#SBATCH --array=0-2",
+        "#SBATCH --cpus-per-task=2",
+        "--task-index \"$SLURM_ARRAY_TASK_ID\" --task-count 3",
+        "--merge",
+    ] {
+        assert!(s.contains(want), "missing {want} in\n{s}");
+    }
+}
+
+fn plan_error(name: &str) -> String {
+    let o = cempack(&[
+        "batch",
+        fixture(&format!("plans/{name}")).to_str().unwrap(),
+        "--dry-run",
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{name} should fail");
+    stderr(&o)
+}
+
+#[test]
+fn plan_error_unknown_top_level_key() {
+    assert!(plan_error("unknown_top.toml").contains("unknown_top.toml:2: replicate: unknown key"));
+}
+
+#[test]
+fn plan_error_unknown_option() {
+    assert!(plan_error("unknown_key.toml")
+        .contains("unknown_key.toml:3: colour: unknown key in [generate]"));
+}
+
+#[test]
+fn plan_error_empty_sweep() {
+    assert!(plan_error("empty_sweep.toml").contains("empty_sweep.toml:4: wc: the sweep is empty"));
+}
+
+#[test]
+fn plan_error_value_that_does_not_parse() {
+    let e = plan_error("bad_value.toml");
+    assert!(
+        e.contains("bad_value.toml:5: wc: invalid value 'lots' for '--wc <W>'"),
+        "{e}"
+    );
+}
+
+#[test]
+fn plan_error_value_out_of_range() {
+    let e = plan_error("bad_wc.toml");
+    assert!(
+        e.contains("bad_wc.toml:5: wc: job wc-m0.3_r1-")
+            && e.contains("w/c must be a positive number, got -0.3"),
+        "{e}"
+    );
+}
+
+#[test]
+fn plan_error_reserved_key() {
+    assert!(plan_error("reserved.toml").contains("reserved.toml:3: seed: set by the batch itself"));
+}
+
+#[test]
+fn plan_error_key_in_both_tables() {
+    assert!(plan_error("both.toml").contains("both.toml:4: wc: set in both [generate] and [sweep]"));
+}
+
+#[test]
+fn plan_error_zero_replicates() {
+    assert!(plan_error("zero_replicates.toml")
+        .contains("zero_replicates.toml:1: replicates: must be a positive integer"));
+}
