@@ -218,6 +218,21 @@ impl SolidPhases {
         self.solid[id as usize]
     }
 
+    /// A one-line description: `every phase but pore (0)` or `phases 1, 7`.
+    ///
+    /// ```
+    /// use cempack::export::SolidPhases;
+    /// assert_eq!(SolidPhases::default().describe(), "every phase but pore (0)");
+    /// assert_eq!(SolidPhases::parse("7,cement").unwrap().describe(), "phases 1, 7");
+    /// ```
+    pub fn describe(&self) -> String {
+        if *self == SolidPhases::default() {
+            return "every phase but pore (0)".into();
+        }
+        let ids: Vec<String> = self.ids().iter().map(|i| i.to_string()).collect();
+        format!("phases {}", ids.join(", "))
+    }
+
     /// The solid ids in increasing order.
     ///
     /// ```
@@ -316,7 +331,11 @@ pub fn outputs(format: Format, path: &Path, gzip: bool) -> Vec<PathBuf> {
 
 /// True when the options and the output name ask for a gzipped raw file.
 fn wants_gzip(path: &Path, opts: &ExportOptions) -> bool {
-    opts.gzip || path.to_string_lossy().to_ascii_lowercase().ends_with(".raw.gz")
+    opts.gzip
+        || path
+            .to_string_lossy()
+            .to_ascii_lowercase()
+            .ends_with(".raw.gz")
 }
 
 /// Check, before a long run, that every file [`write`] would create for `path` can be
@@ -363,7 +382,12 @@ pub fn check_output_with(
 /// assert!(cempack::export::check_writable(&dir, true).is_err());
 /// ```
 pub fn check_writable(path: &Path, overwrite: bool) -> Result<()> {
-    let fail = |msg: String| Err(Error::io(path, std::io::Error::other(msg)));
+    let fail = |msg: String| {
+        Err(Error::invalid(
+            "output",
+            format!("`{}`: {msg}", path.display()),
+        ))
+    };
     if path.is_dir() {
         return fail("is a folder, not a file name".into());
     }
@@ -524,7 +548,11 @@ pub fn for_each_xfast_slab<T: Copy, U: Copy + Default>(
     mut f: impl FnMut(usize, &[U]) -> Result<()>,
 ) -> Result<()> {
     let [nx, ny, nz] = lattice.dims;
-    assert_eq!(values.len(), lattice.len(), "image and lattice sizes differ");
+    assert_eq!(
+        values.len(),
+        lattice.len(),
+        "image and lattice sizes differ"
+    );
     if lattice.is_empty() {
         return Ok(());
     }

@@ -3,6 +3,7 @@
 use clap::{Parser, Subcommand};
 
 mod analyze;
+mod convert;
 mod generate;
 pub mod progress;
 pub mod psd_args;
@@ -22,6 +23,8 @@ enum Command {
     Generate(generate::GenerateArgs),
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
+    /// Export an image for ParaView, Fiji, ITK, NumPy or LBM codes (.vti .vtk .raw/.mhd .npy .tif), or a particle list as .vtp.
+    Convert(convert::ConvertArgs),
 }
 
 /// Run the parsed command.
@@ -29,5 +32,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Convert(a) => convert::run(a),
     }
 }

@@ -70,20 +70,30 @@ pub fn write<W: Write>(
 ) -> Result<()> {
     w.write_all(header(img, values).as_bytes())?;
     let lut = values.lut();
-    for_each_xfast_slab(&img.lattice, &img.voxels, |v| lut[v as usize], |_, s| {
-        w.write_all(s)?;
-        Ok(())
-    })?;
+    for_each_xfast_slab(
+        &img.lattice,
+        &img.voxels,
+        |v| lut[v as usize],
+        |_, s| {
+            w.write_all(s)?;
+            Ok(())
+        },
+    )?;
     w.write_all(b"\n")?;
     if let Some(p) = particle_ids {
         w.write_all(PARTICLE_HEADER.as_bytes())?;
         let mut bytes = Vec::new();
-        for_each_xfast_slab(&p.lattice, &p.ids, |v| v, |_, s| {
-            bytes.resize(4 * s.len(), 0);
-            BigEndian::write_u32_into(s, &mut bytes);
-            w.write_all(&bytes)?;
-            Ok(())
-        })?;
+        for_each_xfast_slab(
+            &p.lattice,
+            &p.ids,
+            |v| v,
+            |_, s| {
+                bytes.resize(4 * s.len(), 0);
+                BigEndian::write_u32_into(s, &mut bytes);
+                w.write_all(&bytes)?;
+                Ok(())
+            },
+        )?;
         w.write_all(b"\n")?;
     }
     Ok(())

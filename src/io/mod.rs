@@ -2,13 +2,13 @@
 //! format; the full specification is in `formats/<name>.md`.
 
 pub mod atomic;
-pub mod particles;
-pub mod psd_table;
-pub mod vcctl;
 pub mod legacy_vtk;
 pub mod npy;
+pub mod particles;
+pub mod psd_table;
 pub mod raw_mhd;
 pub mod tiff;
+pub mod vcctl;
 pub mod vti;
 pub mod vtk_xml;
 pub mod vtp;

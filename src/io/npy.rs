@@ -35,7 +35,10 @@ pub fn header(shape: [usize; 3]) -> Result<Vec<u8>> {
     let total = (10 + dict.len() + 1).div_ceil(64) * 64;
     let hlen = total - 10;
     if hlen > u16::MAX as usize {
-        return Err(Error::invalid("npy header", "header longer than 65535 bytes"));
+        return Err(Error::invalid(
+            "npy header",
+            "header longer than 65535 bytes",
+        ));
     }
     let mut h = Vec::with_capacity(total);
     h.extend_from_slice(b"\x93NUMPY\x01\x00");
@@ -59,8 +62,12 @@ pub fn header(shape: [usize; 3]) -> Result<Vec<u8>> {
 pub fn write<W: Write>(w: &mut W, img: &PhaseImage, values: &VoxelValues) -> Result<()> {
     w.write_all(&header(img.lattice.dims)?)?;
     let lut = values.lut();
-    for_each_chunk(&img.voxels, |v| lut[v as usize], |c| {
-        w.write_all(c)?;
-        Ok(())
-    })
+    for_each_chunk(
+        &img.voxels,
+        |v| lut[v as usize],
+        |c| {
+            w.write_all(c)?;
+            Ok(())
+        },
+    )
 }

@@ -86,10 +86,15 @@ impl RawPaths {
 /// ```
 pub fn write_raw<W: Write>(w: &mut W, img: &PhaseImage, values: &VoxelValues) -> Result<()> {
     let lut = values.lut();
-    for_each_xfast_slab(&img.lattice, &img.voxels, |v| lut[v as usize], |_, s| {
-        w.write_all(s)?;
-        Ok(())
-    })
+    for_each_xfast_slab(
+        &img.lattice,
+        &img.voxels,
+        |v| lut[v as usize],
+        |_, s| {
+            w.write_all(s)?;
+            Ok(())
+        },
+    )
 }
 
 /// The `.mhd` header text; `compressed_size` is the gzip file size when compressed.
@@ -116,17 +121,18 @@ pub fn mhd_header(lattice: &Lattice, data_file: &str, compressed_size: Option<u6
     )
 }
 
-/// One row of the sidecar's phase table.
+/// One row of the sidecar's phase table: a phase present in the image.
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct PhaseRow {
-    /// The byte stored in the file.
+    /// The byte stored in the file for this phase (the id, or 0/1 for a mask).
     pub value: u8,
-    /// VCCTL phase id (for a mask: the phases mapped to this value are listed in
-    /// `solid_phases`).
+    /// VCCTL phase id.
+    pub phase_id: u8,
+    /// VCCTL phase name (`POROSITY`, `C3S`, ...; `phase<id>` when unknown).
     pub name: String,
     /// cempack's key (`pore`, `cement`, ...), when known.
     pub key: Option<String>,
-    /// Voxels holding this value.
+    /// Voxels of this phase.
     pub voxels: u64,
 }
 
@@ -151,9 +157,9 @@ pub struct Sidecar {
     pub origin_um: [f64; 3],
     /// `phase` (VCCTL ids) or `solid` (1 = solid, 0 = pore).
     pub values: &'static str,
-    /// With a mask: the phase ids counted as solid.
-    pub solid_phases: Option<Vec<u8>>,
-    /// The values present in the file.
+    /// With a mask: which phases count as solid.
+    pub solid_rule: Option<String>,
+    /// The phases present in the image and the byte each is stored as.
     pub phases: Vec<PhaseRow>,
     /// The generator seed, when known.
     pub seed: Option<u64>,
@@ -178,37 +184,17 @@ pub fn sidecar(
 ) -> Sidecar {
     let counts = img.counts();
     let r = img.lattice.resolution_um;
-    let phases = match values {
-        VoxelValues::Phase => (0..256usize)
-            .filter(|&i| counts[i] > 0)
-            .map(|i| PhaseRow {
-                value: i as u8,
-                name: phase::name(i as u8),
-                key: phase::info(i as u8).map(|p| p.key.to_string()),
-                voxels: counts[i],
-            })
-            .collect(),
-        VoxelValues::Solid(s) => {
-            let solid: u64 = (0..256usize)
-                .filter(|&i| s.is_solid(i as u8))
-                .map(|i| counts[i])
-                .sum();
-            vec![
-                PhaseRow {
-                    value: 0,
-                    name: "PORE".into(),
-                    key: Some("pore".into()),
-                    voxels: img.lattice.len() as u64 - solid,
-                },
-                PhaseRow {
-                    value: 1,
-                    name: "SOLID".into(),
-                    key: Some("solid".into()),
-                    voxels: solid,
-                },
-            ]
-        }
-    };
+    let lut = values.lut();
+    let phases = (0..256usize)
+        .filter(|&i| counts[i] > 0)
+        .map(|i| PhaseRow {
+            value: lut[i],
+            phase_id: i as u8,
+            name: phase::name(i as u8),
+            key: phase::info(i as u8).map(|p| p.key.to_string()),
+            voxels: counts[i],
+        })
+        .collect();
     Sidecar {
         format: "cempack-raw",
         data_file: data_file.to_string(),
@@ -219,8 +205,8 @@ pub fn sidecar(
         spacing_um: [r; 3],
         origin_um: [0.0; 3],
         values: values.name(),
-        solid_phases: match values {
-            VoxelValues::Solid(s) => Some(s.ids()),
+        solid_rule: match values {
+            VoxelValues::Solid(s) => Some(s.describe()),
             VoxelValues::Phase => None,
         },
         phases,

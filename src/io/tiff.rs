@@ -59,7 +59,10 @@ fn pixels_per_um(r: f64) -> (u32, u32) {
 pub fn write<W: Write>(w: &mut W, img: &PhaseImage, values: &VoxelValues) -> Result<()> {
     let [nx, ny, nz] = img.lattice.dims;
     if img.lattice.is_empty() {
-        return Err(Error::invalid("tiff", "a TIFF stack needs at least one voxel"));
+        return Err(Error::invalid(
+            "tiff",
+            "a TIFF stack needs at least one voxel",
+        ));
     }
     let plane = (nx * ny) as u64;
     let desc = imagej_description(nz, img.lattice.resolution_um);
@@ -83,10 +86,15 @@ pub fn write<W: Write>(w: &mut W, img: &PhaseImage, values: &VoxelValues) -> Res
     w.write_all(&(first_ifd as u32).to_le_bytes())?;
     // Pixel data, z slice after z slice.
     let lut = values.lut();
-    for_each_xfast_slab(&img.lattice, &img.voxels, |v| lut[v as usize], |_, s| {
-        w.write_all(s)?;
-        Ok(())
-    })?;
+    for_each_xfast_slab(
+        &img.lattice,
+        &img.voxels,
+        |v| lut[v as usize],
+        |_, s| {
+            w.write_all(s)?;
+            Ok(())
+        },
+    )?;
     if data_end & 1 == 1 {
         w.write_all(&[0])?;
     }
@@ -95,11 +103,7 @@ pub fn write<W: Write>(w: &mut W, img: &PhaseImage, values: &VoxelValues) -> Res
     let mut at = first_ifd;
     for z in 0..nz {
         let extra = at + ifd_len(z);
-        let next = if z + 1 < nz {
-            extra + extra_len(z)
-        } else {
-            0
-        };
+        let next = if z + 1 < nz { extra + extra_len(z) } else { 0 };
         let mut ifd = Vec::with_capacity(ifd_len(z) as usize);
         let mut entry = |tag: u16, typ: u16, count: u32, value: u32| {
             ifd.extend(tag.to_le_bytes());

@@ -82,11 +82,16 @@ pub fn write<W: Write + Seek>(
     if let Some(p) = particle_ids {
         app.begin_array(4 * n)?;
         let mut bytes = Vec::new();
-        for_each_xfast_slab(l, &p.ids, |v| v, |_, s| {
-            bytes.clear();
-            bytes.extend(s.iter().flat_map(|v| v.to_le_bytes()));
-            app.push(&bytes)
-        })?;
+        for_each_xfast_slab(
+            l,
+            &p.ids,
+            |v| v,
+            |_, s| {
+                bytes.clear();
+                bytes.extend(s.iter().flat_map(|v| v.to_le_bytes()));
+                app.push(&bytes)
+            },
+        )?;
         app.end_array()?;
     }
     app.finish()

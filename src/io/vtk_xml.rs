@@ -216,7 +216,11 @@ impl<'w, W: Write + Seek> Appended<'w, W> {
     /// Close the file and fill in the offsets.
     pub(crate) fn finish(mut self) -> Result<()> {
         assert!(self.array.is_none(), "array not ended");
-        assert_eq!(self.slots.len(), self.offsets.len(), "offset slots vs arrays");
+        assert_eq!(
+            self.slots.len(),
+            self.offsets.len(),
+            "offset slots vs arrays"
+        );
         self.put(b"\n  </AppendedData>\n</VTKFile>\n")?;
         for (slot, off) in self.slots.iter().zip(&self.offsets) {
             let text = format!("{:<SLOT$}", format!(" offset=\"{off}\""));

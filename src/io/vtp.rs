@@ -95,6 +95,8 @@ pub fn write<W: Write + Seek>(
         }
     })?;
     array(&mut app, 8, &|i, _, b| b.extend((i as i64).to_le_bytes()))?;
-    array(&mut app, 8, &|i, _, b| b.extend((i as i64 + 1).to_le_bytes()))?;
+    array(&mut app, 8, &|i, _, b| {
+        b.extend((i as i64 + 1).to_le_bytes())
+    })?;
     app.finish()
 }
