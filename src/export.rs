@@ -166,15 +166,18 @@ impl Format {
 /// The phases counted as solid in a binary mask.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct SolidPhases {
-    solid: [bool; 256],
+    /// Bit `id` set when phase `id` is solid.
+    bits: [u64; 4],
 }
 
 impl Default for SolidPhases {
     /// Every phase except pore (id 0).
     fn default() -> Self {
-        let mut solid = [true; 256];
-        solid[phase::POROSITY as usize] = false;
-        SolidPhases { solid }
+        let mut s = SolidPhases {
+            bits: [u64::MAX; 4],
+        };
+        s.set(phase::POROSITY, false);
+        s
     }
 }
 
@@ -188,7 +191,7 @@ impl SolidPhases {
     /// assert!(cempack::export::SolidPhases::parse("cement,unobtainium").is_err());
     /// ```
     pub fn parse(list: &str) -> Result<SolidPhases> {
-        let mut solid = [false; 256];
+        let mut solid = SolidPhases { bits: [0; 4] };
         let mut any = false;
         for name in list.split(',').map(str::trim).filter(|s| !s.is_empty()) {
             let id = match phase::by_name(name) {
@@ -200,13 +203,22 @@ impl SolidPhases {
                     )
                 })?,
             };
-            solid[id as usize] = true;
+            solid.set(id, true);
             any = true;
         }
         if !any {
             return Err(Error::invalid("solid", "the list of solid phases is empty"));
         }
-        Ok(SolidPhases { solid })
+        Ok(solid)
+    }
+
+    fn set(&mut self, id: PhaseId, solid: bool) {
+        let (w, b) = (id as usize / 64, id as usize % 64);
+        if solid {
+            self.bits[w] |= 1 << b;
+        } else {
+            self.bits[w] &= !(1 << b);
+        }
     }
 
     /// True when `id` counts as solid.
@@ -215,7 +227,7 @@ impl SolidPhases {
     /// assert!(!cempack::export::SolidPhases::default().is_solid(0));
     /// ```
     pub fn is_solid(&self, id: PhaseId) -> bool {
-        self.solid[id as usize]
+        self.bits[id as usize / 64] >> (id as usize % 64) & 1 == 1
     }
 
     /// A one-line description: `every phase but pore (0)` or `phases 1, 7`.
@@ -239,7 +251,7 @@ impl SolidPhases {
     /// assert_eq!(cempack::export::SolidPhases::parse("gypsum,cement").unwrap().ids(), vec![1, 7]);
     /// ```
     pub fn ids(&self) -> Vec<PhaseId> {
-        (0..=255u8).filter(|&i| self.solid[i as usize]).collect()
+        (0..=255u8).filter(|&i| self.is_solid(i)).collect()
     }
 }
 

@@ -24,7 +24,7 @@ enum Command {
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
     /// Export an image for ParaView, Fiji, ITK, NumPy or LBM codes (.vti .vtk .raw/.mhd .npy .tif), or a particle list as .vtp.
-    Convert(convert::ConvertArgs),
+    Convert(Box<convert::ConvertArgs>),
 }
 
 /// Run the parsed command.
@@ -32,6 +32,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
         Command::Analyze(a) => analyze::run(a),
-        Command::Convert(a) => convert::run(a),
+        Command::Convert(a) => convert::run(*a),
     }
 }

@@ -108,7 +108,7 @@ impl<'w, W: Write + Seek> Appended<'w, W> {
         };
         let mut rest = head;
         while let Some(i) = rest.find(OFFSET_MARK) {
-            me.put(rest[..i].as_bytes())?;
+            me.put(&rest.as_bytes()[..i])?;
             me.slots.push(me.pos);
             me.put(&[b' '; SLOT])?;
             rest = &rest[i + OFFSET_MARK.len()..];
