@@ -4,6 +4,7 @@
 //! cargo build --release --example export_bench
 //! /usr/bin/time -v target/release/examples/export_bench N FORMAT OUT [--ids] [--no-compress]
 //! /usr/bin/time -v target/release/examples/export_bench N img OUT.img   # an input for `cempack convert`
+//! target/release/examples/export_bench N vti OUT.vti --level L          # zlib level L (0..=9)
 //! ```
 //!
 //! Builds a deterministic N^3 paste-like image in memory (random overlapping spheres of
@@ -18,7 +19,10 @@ use std::time::Instant;
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
-    anyhow::ensure!(args.len() >= 4, "usage: export_bench N FORMAT OUT [--ids] [--no-compress]");
+    anyhow::ensure!(
+        args.len() >= 4,
+        "usage: export_bench N FORMAT OUT [--ids] [--no-compress]"
+    );
     let n: usize = args[1].parse()?;
     let out = std::path::PathBuf::from(&args[3]);
     let ids = args.iter().any(|a| a == "--ids");
@@ -69,6 +73,18 @@ fn main() -> anyhow::Result<()> {
     if args[2] == "img" {
         cempack::io::atomic::write_file(&out, |w| {
             cempack::io::vcctl::write_img(w, &img, Default::default())
+        })?;
+    } else if let Some(level) = args.iter().position(|a| a == "--level") {
+        // .vti at an explicit zlib level, through the module writer
+        let level: u32 = args[level + 1].parse()?;
+        let o = cempack::io::vtk_xml::XmlOptions {
+            level,
+            compress,
+            ..Default::default()
+        };
+        let values = cempack::export::VoxelValues::Phase;
+        cempack::io::atomic::write_file(&out, |w| {
+            cempack::io::vti::write(w, &img, &values, pimg.as_ref(), &o)
         })?;
     } else {
         let format = Format::parse(&args[2])?;

@@ -304,6 +304,9 @@ pub struct ExportOptions {
     pub compress: bool,
     /// gzip the `.raw` data file (default false; a `.raw.gz` output name turns it on).
     pub gzip: bool,
+    /// zlib/gzip level 0..=9 for `.vti`, `.vtp` and `.raw.gz` (default 6; 1 is about 6x
+    /// faster and about twice as large, see `reports/export-bench.md`).
+    pub level: u32,
     /// Phase ids or the binary mask.
     pub values: VoxelValues,
     /// The generator seed, recorded in the raw format's JSON sidecar when known.
@@ -315,6 +318,7 @@ impl Default for ExportOptions {
         ExportOptions {
             compress: true,
             gzip: false,
+            level: 6,
             values: VoxelValues::Phase,
             seed: None,
         }
@@ -472,6 +476,7 @@ pub fn write(
         Format::Vti => {
             let o = io::vtk_xml::XmlOptions {
                 compress: opts.compress,
+                level: opts.level.min(9),
                 ..Default::default()
             };
             io::atomic::write_file(path, |w| {
@@ -495,7 +500,7 @@ pub fn write(
         }
         Format::RawMhd => {
             let gzip = wants_gzip(path, opts);
-            io::raw_mhd::write_files(path, phases, values, gzip, opts.seed)
+            io::raw_mhd::write_files(path, phases, values, gzip.then_some(opts.level.min(9)), opts.seed)
         }
         Format::Vtp => Err(Error::invalid(
             "format",
@@ -525,6 +530,7 @@ pub fn write_particles(
 ) -> Result<Vec<PathBuf>> {
     let o = io::vtk_xml::XmlOptions {
         compress: opts.compress,
+        level: opts.level.min(9),
         ..Default::default()
     };
     io::atomic::write_file(path, |w| {

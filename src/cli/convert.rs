@@ -40,6 +40,9 @@ pub struct ConvertArgs {
     /// gzip the .raw data file (also chosen by an OUT ending in .raw.gz).
     #[arg(long)]
     pub gzip: bool,
+    /// zlib/gzip level 0..=9 for .vti, .vtp and .raw.gz (1 = fastest, 9 = smallest).
+    #[arg(long, value_name = "L", default_value_t = 6, value_parser = clap::value_parser!(u32).range(0..=9))]
+    pub level: u32,
     /// Replace existing output files.
     #[arg(long)]
     pub force: bool,
@@ -84,6 +87,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<()> {
     let opts = ExportOptions {
         compress: !a.no_compress,
         gzip: a.gzip,
+        level: a.level,
         values,
         seed: a.seed,
     };

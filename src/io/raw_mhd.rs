@@ -216,14 +216,15 @@ pub fn sidecar(
 }
 
 /// Write the data file, the `.mhd` header and the sidecar for the output name `path`,
-/// each atomically; returns the three paths (data, header, sidecar).
+/// each atomically; `gzip` = `Some(level)` gzips the data file. Returns the three paths
+/// (data, header, sidecar).
 ///
 /// ```
 /// let dir = std::env::temp_dir().join(format!("cempack-doc-raw-{}", std::process::id()));
 /// std::fs::create_dir_all(&dir).unwrap();
 /// let img = cempack::PhaseImage::pore(cempack::Lattice::periodic([2, 2, 2], 1.0));
 /// let v = cempack::export::VoxelValues::Phase;
-/// let files = cempack::io::raw_mhd::write_files(&dir.join("a.raw"), &img, &v, false, None).unwrap();
+/// let files = cempack::io::raw_mhd::write_files(&dir.join("a.raw"), &img, &v, None, None).unwrap();
 /// assert_eq!(std::fs::read(&files[0]).unwrap(), vec![0; 8]);
 /// # std::fs::remove_dir_all(&dir).unwrap();
 /// ```
@@ -231,9 +232,11 @@ pub fn write_files(
     path: &Path,
     img: &PhaseImage,
     values: &VoxelValues,
-    gzip: bool,
+    gzip: Option<u32>,
     seed: Option<u64>,
 ) -> Result<Vec<PathBuf>> {
+    let level = gzip;
+    let gzip = level.is_some();
     let p = RawPaths::new(path, gzip);
     let data_name = p
         .data
@@ -241,8 +244,8 @@ pub fn write_files(
         .map(|n| n.to_string_lossy().into_owned())
         .unwrap_or_default();
     super::atomic::write_file(&p.data, |w| {
-        if gzip {
-            let mut gz = flate2::write::GzEncoder::new(w, flate2::Compression::default());
+        if let Some(level) = level {
+            let mut gz = flate2::write::GzEncoder::new(w, flate2::Compression::new(level));
             write_raw(&mut gz, img, values)?;
             gz.finish()?;
             Ok(())

@@ -87,9 +87,16 @@ struct ArrayState {
     raw_len: u64,
     pushed: u64,
     header_pos: u64,
+    /// The block being filled.
     block: Vec<u8>,
+    /// Full blocks waiting to be compressed together (in parallel).
+    pending: Vec<Vec<u8>>,
     csizes: Vec<u64>,
-    cbuf: Vec<u8>,
+}
+
+/// Full blocks compressed in one parallel batch: bounded, so memory stays a few blocks.
+fn batch_len() -> usize {
+    (2 * rayon::current_num_threads()).clamp(2, 16)
 }
 
 impl<'w, W: Write + Seek> Appended<'w, W> {
@@ -143,8 +150,8 @@ impl<'w, W: Write + Seek> Appended<'w, W> {
             pushed: 0,
             header_pos,
             block: Vec::with_capacity(if self.opts.compress { bs as usize } else { 0 }),
+            pending: Vec::new(),
             csizes: Vec::new(),
-            cbuf: Vec::new(),
         });
         Ok(())
     }
@@ -162,7 +169,11 @@ impl<'w, W: Write + Seek> Appended<'w, W> {
                 a.block.extend_from_slice(&bytes[..take]);
                 bytes = &bytes[take..];
                 if a.block.len() == bs {
-                    self.compress_block(&mut a)?;
+                    let full = std::mem::replace(&mut a.block, Vec::with_capacity(bs));
+                    a.pending.push(full);
+                    if a.pending.len() >= batch_len() {
+                        self.compress_pending(&mut a)?;
+                    }
                 }
             }
         }
@@ -170,18 +181,26 @@ impl<'w, W: Write + Seek> Appended<'w, W> {
         Ok(())
     }
 
-    fn compress_block(&mut self, a: &mut ArrayState) -> Result<()> {
-        let mut enc = ZlibEncoder::new(
-            std::mem::take(&mut a.cbuf),
-            Compression::new(self.opts.level),
-        );
-        enc.write_all(&a.block)?;
-        let out = enc.finish()?;
-        self.put(&out)?;
-        a.csizes.push(out.len() as u64);
-        a.block.clear();
-        a.cbuf = out;
-        a.cbuf.clear();
+    /// Compress the pending blocks, each as its own zlib stream, in parallel; write
+    /// them in order. The bytes do not depend on the thread count.
+    fn compress_pending(&mut self, a: &mut ArrayState) -> Result<()> {
+        use rayon::prelude::*;
+        let level = Compression::new(self.opts.level);
+        let out: Vec<std::io::Result<Vec<u8>>> = a
+            .pending
+            .par_iter()
+            .map(|b| {
+                let mut enc = ZlibEncoder::new(Vec::with_capacity(b.len() / 4), level);
+                enc.write_all(b)?;
+                enc.finish()
+            })
+            .collect();
+        a.pending.clear();
+        for c in out {
+            let c = c?;
+            self.put(&c)?;
+            a.csizes.push(c.len() as u64);
+        }
         Ok(())
     }
 
@@ -196,8 +215,10 @@ impl<'w, W: Write + Seek> Appended<'w, W> {
         }
         if self.opts.compress {
             if !a.block.is_empty() {
-                self.compress_block(&mut a)?;
+                let last = std::mem::take(&mut a.block);
+                a.pending.push(last);
             }
+            self.compress_pending(&mut a)?;
             let bs = self.opts.block_size.max(1) as u64;
             let mut header = Vec::with_capacity(8 * (3 + a.csizes.len()));
             header.extend_from_slice(&(a.csizes.len() as u64).to_le_bytes());

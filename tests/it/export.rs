@@ -997,3 +997,28 @@ fn convert_cli_errors_leave_no_output() {
         None,
     );
 }
+
+#[test]
+fn vti_bytes_do_not_depend_on_thread_count() {
+    let lattice = Lattice::periodic([64, 48, 40], 1.0);
+    let mut rng = cempack::rng::stream(3, "export-threads");
+    let voxels = (0..lattice.len())
+        .map(|_| [0u8, 0, 1, 2, 7][rand::Rng::random_range(&mut rng, 0..5)])
+        .collect();
+    let img = PhaseImage { lattice, voxels };
+    let o = XmlOptions {
+        block_size: 4096,
+        ..Default::default()
+    };
+    let run = |threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| vti_bytes(&img, &VoxelValues::Phase, None, o))
+    };
+    let one = run(1);
+    check_vti(&one, &img, "phase", &VoxelValues::Phase.lut(), None);
+    assert_eq!(one, run(2));
+    assert_eq!(one, run(3));
+}
