@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 mod analyze;
 mod batch;
 mod config_file;
+mod convert;
 mod generate;
 pub mod progress;
 pub mod psd_args;
@@ -26,6 +27,8 @@ enum Command {
     Batch(batch::BatchArgs),
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
+    /// Export an image for ParaView, Fiji, ITK, NumPy or LBM codes (.vti .vtk .raw/.mhd .npy .tif), or a particle list as .vtp.
+    Convert(Box<convert::ConvertArgs>),
 }
 
 /// Run the parsed command.
@@ -34,5 +37,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Generate(a) => generate::run(*a),
         Command::Analyze(a) => analyze::run(a),
         Command::Batch(a) => batch::run(a),
+        Command::Convert(a) => convert::run(*a),
     }
 }

@@ -2,6 +2,7 @@
 
 mod batch;
 mod common;
+mod export;
 mod generate;
 mod psd;
 mod vcctl;
