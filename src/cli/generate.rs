@@ -98,6 +98,14 @@ pub struct GenerateArgs {
     /// Phase and particle numbering of the written images.
     #[arg(long, value_enum, default_value_t = IdsArg::Vcctl)]
     pub ids: IdsArg,
+    /// Also write these exports beside the .img: vti, vtk, raw (with .mhd and .json), npy,
+    /// tiff, vtp (the particle list as points), comma separated.
+    #[arg(long, value_name = "FORMATS")]
+    pub export: Option<String>,
+    /// Export a solid/pore mask (1/0) instead of phase ids, with these solid phases
+    /// (names or ids, comma separated; `all` = every non-pore phase).
+    #[arg(long, value_name = "PHASES")]
+    pub export_solid: Option<String>,
     /// Master seed (recorded in the summary).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -369,20 +377,66 @@ pub fn execute(
         bail!("--ids cemhyd3d needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images");
     }
     check_memory(a, &job)?;
+    // Exports are checked before the run, so a bad path fails at once.
+    let formats = match &a.export {
+        Some(list) => cempack::export::Format::parse_list(list)?,
+        None => vec![],
+    };
+    let export_opts = cempack::export::ExportOptions {
+        seed: Some(job.seed),
+        values: match a.export_solid.as_deref() {
+            None => cempack::export::VoxelValues::Phase,
+            Some("all") => cempack::export::VoxelValues::Solid(Default::default()),
+            Some(list) => {
+                cempack::export::VoxelValues::Solid(cempack::export::SolidPhases::parse(list)?)
+            }
+        },
+        ..Default::default()
+    };
+    let export_path =
+        |f: cempack::export::Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
+    for &f in &formats {
+        cempack::export::check_output_with(f, &export_path(f), a.force, &export_opts)?;
+    }
     out.check()?;
     let g = generate::run(&job, progress)?;
     generate::write_images(&g, &out, a.threads)?;
+    let mut exported = Vec::new();
+    for &f in &formats {
+        let files = if f == cempack::export::Format::Vtp {
+            cempack::export::write_particles(
+                &export_path(f),
+                &g.placement.particles,
+                job.lattice.resolution_um,
+                &export_opts,
+            )?
+        } else {
+            cempack::export::write(
+                f,
+                &export_path(f),
+                &g.placement.phases,
+                Some(&g.placement.particles_image),
+                &export_opts,
+            )?
+        };
+        exported.extend(files);
+    }
     let shown = OutputSpec {
         dir: record_dir
             .map(Path::to_path_buf)
             .unwrap_or_else(|| out.dir.clone()),
         ..out.clone()
     };
-    let paths: Vec<String> = shown
+    let mut paths: Vec<String> = shown
         .paths()
         .iter()
         .map(|p| p.display().to_string())
         .collect();
+    for f in &exported {
+        if let Some(name) = f.file_name() {
+            paths.push(shown.dir.join(name).display().to_string());
+        }
+    }
     let mut config = resolved_config(a, &job);
     if let (Some(m), Some(d)) = (config.as_object_mut(), record_dir) {
         m.insert("out".into(), d.display().to_string().into());

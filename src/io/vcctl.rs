@@ -493,12 +493,13 @@ fn parse_header(t: &mut Tokens) -> Result<ImgHeader> {
     })
 }
 
-fn read_values<R: Read>(
+fn read_values<R: Read, T: Copy + Default>(
     mut r: R,
     order: Option<VoxelOrder>,
     max: u32,
     what: &str,
-) -> Result<(ImgHeader, Lattice, Vec<u32>)> {
+    cast: impl Fn(u32) -> T,
+) -> Result<(ImgHeader, Lattice, Vec<T>)> {
     let mut bytes = Vec::new();
     r.read_to_end(&mut bytes)?;
     let mut t = Tokens::new(&bytes);
@@ -509,12 +510,12 @@ fn read_values<R: Read>(
     let lattice = Lattice::periodic(header.dims, header.resolution_um);
     let n = lattice.len();
     let order = order.unwrap_or(header.default_order());
-    let mut values = vec![0u32; n];
+    let mut values = vec![T::default(); n];
     let mut k = 0usize;
     let mut err = None;
     let _ = for_each_index(&lattice, order, |i| {
         match t.next_u32() {
-            Some(Ok(v)) if v <= max => values[i] = v,
+            Some(Ok(v)) if v <= max => values[i] = cast(v),
             Some(Ok(v)) => {
                 err = Some(Error::parse(
                     t.line,
@@ -573,14 +574,8 @@ fn read_values<R: Read>(
 /// assert_eq!(img.voxels, vec![1, 0]);
 /// ```
 pub fn read_img<R: Read>(r: R, order: Option<VoxelOrder>) -> Result<(ImgHeader, PhaseImage)> {
-    let (h, lattice, v) = read_values(r, order, 255, "phase id")?;
-    Ok((
-        h,
-        PhaseImage {
-            lattice,
-            voxels: v.into_iter().map(|x| x as u8).collect(),
-        },
-    ))
+    let (h, lattice, voxels) = read_values(r, order, 255, "phase id", |v| v as u8)?;
+    Ok((h, PhaseImage { lattice, voxels }))
 }
 
 /// Read a particle image from any reader.
@@ -591,7 +586,7 @@ pub fn read_img<R: Read>(r: R, order: Option<VoxelOrder>) -> Result<(ImgHeader, 
 /// assert_eq!(p.ids, vec![2, 0]);
 /// ```
 pub fn read_pimg<R: Read>(r: R, order: Option<VoxelOrder>) -> Result<(ImgHeader, ParticleImage)> {
-    let (h, lattice, ids) = read_values(r, order, u32::MAX, "particle id")?;
+    let (h, lattice, ids) = read_values(r, order, u32::MAX, "particle id", |v| v)?;
     Ok((h, ParticleImage { lattice, ids }))
 }
 

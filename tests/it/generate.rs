@@ -706,3 +706,31 @@ fn error_job_larger_than_max_memory() {
         "{text}"
     );
 }
+
+#[test]
+fn exports_are_written_beside_the_image() {
+    let dir = scratch("gen-export");
+    let d = dir.to_str().unwrap();
+    run_ok(&[
+        "generate",
+        "--size",
+        "30",
+        "--max-diameter-um",
+        "25",
+        "--export",
+        "npy,vti,vtp",
+        "--out",
+        d,
+        "--quiet",
+    ]);
+    let (_, img) = vcctl::read_img_file(&dir.join("microstructure.img"), None).unwrap();
+    let npy = std::fs::read(dir.join("microstructure.npy")).unwrap();
+    assert_eq!(&npy[npy.len() - img.voxels.len()..], img.voxels.as_slice());
+    assert!(dir.join("microstructure.vti").exists() && dir.join("microstructure.vtp").exists());
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("microstructure.json")).unwrap()).unwrap();
+    assert_eq!(s["outputs"].as_array().unwrap().len(), 7);
+    // An unknown format fails before anything is generated.
+    let e = run_err("gen-export-bad", &["--export", "vti,bogus"]);
+    assert!(e.contains("unknown export format `bogus`"), "{e}");
+}
