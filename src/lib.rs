@@ -14,6 +14,7 @@
 //! The library never prints and never exits; progress goes through callbacks.
 #![warn(missing_docs)]
 
+pub mod analysis;
 pub mod error;
 pub mod export;
 pub mod generate;

@@ -18,6 +18,39 @@ pub struct AnalyzeArgs {
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
+    /// Porosity profile along x, y and z.
+    #[arg(long)]
+    pub profile: bool,
+    /// Wall-effect (ITZ) thickness at both ends of this axis (x, y or z).
+    #[arg(long, value_name = "AXIS")]
+    pub itz: Option<char>,
+    /// Porosity margin above the bulk that counts as wall effect.
+    #[arg(long, default_value_t = 0.02)]
+    pub itz_margin: f64,
+    /// Smoothing window (slices) of the wall-effect profile.
+    #[arg(long, default_value_t = 3)]
+    pub itz_window: usize,
+    /// REV analysis (the paper's Eq. 9, 8 corner sub-cubes per size, chi^2 < 0.03 %).
+    #[arg(long)]
+    pub rev: bool,
+    /// Cube edges for --rev, comma separated [default: 10, 20, ... up to the region].
+    #[arg(long, value_name = "L,L,...")]
+    pub rev_sizes: Option<String>,
+    /// Restrict --rev to a band of z slices, Z0:Z1 (e.g. the bulk of a packed bed).
+    #[arg(long, value_name = "Z0:Z1")]
+    pub z_range: Option<String>,
+    /// Coordination numbers from the --pimg (paper's Moore rule and face contacts).
+    #[arg(long, requires = "pimg")]
+    pub coordination: bool,
+    /// Smallest particle (voxels) whose coordination is counted (2 skips one-voxel fines).
+    #[arg(long, default_value_t = 2)]
+    pub min_voxels: u32,
+    /// Treat z as walled (a packed bed) instead of periodic for --coordination.
+    #[arg(long)]
+    pub walled_z: bool,
+    /// Also write profile.csv, rev.csv, coordination.csv into this folder.
+    #[arg(long, value_name = "DIR")]
+    pub csv: Option<PathBuf>,
 }
 
 #[derive(serde::Serialize)]
@@ -54,6 +87,14 @@ struct Report {
     solid_voxels_without_particle: Option<u64>,
     #[serde(skip_serializing_if = "Option::is_none")]
     size_histogram: Option<Vec<SizeBin>>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    porosity_profile: Option<[Vec<f64>; 3]>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    wall_effect: Option<cempack::analysis::profile::WallEffect>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    rev: Option<cempack::analysis::rev::Rev>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    coordination: Option<cempack::analysis::coordination::Coordination>,
 }
 
 pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
@@ -89,7 +130,12 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
         max_particle_id: None,
         solid_voxels_without_particle: None,
         size_histogram: None,
+        porosity_profile: None,
+        wall_effect: None,
+        rev: None,
+        coordination: None,
     };
+    let mut pimg_loaded = None;
     if let Some(pp) = &a.pimg {
         let (_, pimg) = vcctl::read_pimg_file(pp, order)?;
         vcctl::check_pair(pp, &img.lattice, &pimg.lattice)?;
@@ -126,11 +172,135 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
         report.max_particle_id = Some(max);
         report.solid_voxels_without_particle = Some(orphans);
         report.size_histogram = Some(bins);
+        pimg_loaded = Some(pimg);
+    }
+    use cempack::analysis::{coordination, profile, rev};
+    if a.profile || a.itz.is_some() {
+        report.porosity_profile = Some([0, 1, 2].map(|ax| profile::porosity_profile(&img, ax)));
+    }
+    if let Some(c) = a.itz {
+        let axis = match c {
+            'x' => 0,
+            'y' => 1,
+            'z' => 2,
+            _ => anyhow::bail!("invalid --itz `{c}`: expected x, y or z"),
+        };
+        let prof = &report.porosity_profile.as_ref().expect("profile")[axis];
+        report.wall_effect = Some(profile::wall_effect(
+            prof,
+            axis,
+            a.itz_margin,
+            a.itz_window,
+            img.lattice.resolution_um,
+        ));
+    }
+    if a.rev {
+        let d = img.lattice.dims;
+        let mut region = [[0, d[0]], [0, d[1]], [0, d[2]]];
+        if let Some(r) = &a.z_range {
+            let (z0, z1) = r
+                .split_once(':')
+                .and_then(|(p, q)| {
+                    Some((
+                        p.trim().parse::<usize>().ok()?,
+                        q.trim().parse::<usize>().ok()?,
+                    ))
+                })
+                .filter(|&(p, q)| p < q && q <= d[2])
+                .ok_or_else(|| {
+                    anyhow::anyhow!(
+                        "invalid --z-range `{r}`: expected Z0:Z1 with Z0 < Z1 <= {}",
+                        d[2]
+                    )
+                })?;
+            region[2] = [z0, z1];
+        }
+        let extent = (0..3)
+            .map(|k| region[k][1] - region[k][0])
+            .min()
+            .unwrap_or(0);
+        let sizes: Vec<usize> = match &a.rev_sizes {
+            Some(list) => list
+                .split(',')
+                .map(|t| {
+                    t.trim().parse::<usize>().map_err(|_| {
+                        anyhow::anyhow!(
+                            "invalid --rev-sizes `{list}`: `{t}` is not a positive integer"
+                        )
+                    })
+                })
+                .collect::<anyhow::Result<_>>()?,
+            None => (1..).map(|k| 10 * k).take_while(|&l| l <= extent).collect(),
+        };
+        report.rev = Some(rev::rev(&img, &sizes, region, rev::PAPER_CRITERION));
+    }
+    if a.coordination {
+        let mut p = pimg_loaded.take().expect("--coordination requires --pimg");
+        if a.walled_z {
+            p.lattice = cempack::Lattice::walled_z(p.lattice.dims, p.lattice.resolution_um);
+        }
+        report.coordination = Some(coordination::coordination(&p, a.min_voxels));
+    }
+    if let Some(dir) = &a.csv {
+        write_csvs(dir, &report)?;
     }
     if a.json {
         println!("{}", serde_json::to_string_pretty(&report)?);
         return Ok(());
     }
+    print_text(&report);
+    Ok(())
+}
+
+fn write_csvs(dir: &std::path::Path, r: &Report) -> anyhow::Result<()> {
+    use std::io::Write;
+    std::fs::create_dir_all(dir)?;
+    if let Some(p) = &r.porosity_profile {
+        cempack::io::atomic::write_file(&dir.join("profile.csv"), |w| {
+            writeln!(w, "axis,slice,porosity")?;
+            for (axis, prof) in ["x", "y", "z"].iter().zip(p) {
+                for (i, v) in prof.iter().enumerate() {
+                    writeln!(w, "{axis},{i},{v}")?;
+                }
+            }
+            Ok(())
+        })?;
+    }
+    if let Some(rev) = &r.rev {
+        cempack::io::atomic::write_file(&dir.join("rev.csv"), |w| {
+            writeln!(w, "size,mean_porosity,chi2,p1,p2,p3,p4,p5,p6,p7,p8")?;
+            for row in &rev.rows {
+                let ps: Vec<String> = row.porosities.iter().map(|p| p.to_string()).collect();
+                writeln!(w, "{},{},{},{}", row.size, row.mean, row.chi2, ps.join(","))?;
+            }
+            Ok(())
+        })?;
+    }
+    if let Some(c) = &r.coordination {
+        cempack::io::atomic::write_file(&dir.join("coordination.csv"), |w| {
+            writeln!(w, "contacts,particles_moore,particles_face")?;
+            let max = c
+                .histogram_moore
+                .keys()
+                .chain(c.histogram_face.keys())
+                .copied()
+                .max()
+                .unwrap_or(0);
+            for k in 0..=max {
+                writeln!(
+                    w,
+                    "{k},{},{}",
+                    c.histogram_moore.get(&k).copied().unwrap_or(0),
+                    c.histogram_face.get(&k).copied().unwrap_or(0)
+                )?;
+            }
+            Ok(())
+        })?;
+    }
+    Ok(())
+}
+
+fn print_text(report: &Report) {
     println!("{}", report.image);
     println!(
         "  header {:?} (version {}), {}x{}x{} voxels at {} um/voxel",
@@ -168,5 +338,33 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
             );
         }
     }
-    Ok(())
+    if let Some(w) = &report.wall_effect {
+        let t = |v: Option<usize>| {
+            v.map(|t| format!("{:.1} um", t as f64 * w.resolution_um))
+                .unwrap_or_else(|| "not reached".into())
+        };
+        println!(
+            "  wall effect along {}: bulk porosity {:.4}; thickness (porosity > bulk + {}) low end {}, high end {}",
+            ["x", "y", "z"][w.axis], w.bulk_porosity, w.margin, t(w.thickness_low), t(w.thickness_high)
+        );
+    }
+    if let Some(r) = &report.rev {
+        println!("  REV (8 corner sub-cubes, chi^2 < {}):", r.criterion);
+        for row in &r.rows {
+            println!(
+                "    L={:>4}: mean porosity {:.4}, chi^2 {:.2e}",
+                row.size, row.mean, row.chi2
+            );
+        }
+        match r.rev_size {
+            Some(l) => println!("    REV size {l} voxels"),
+            None => println!("    no size meets the criterion"),
+        }
+    }
+    if let Some(c) = &report.coordination {
+        println!(
+            "  coordination of {} particles (>= {} voxels): Moore rule {:.2}, face contacts {:.2}, rattlers (< 4) {}, without rattlers {:.2}",
+            c.particles, c.min_voxels, c.mean_moore, c.mean_face, c.rattlers, c.mean_moore_without_rattlers
+        );
+    }
 }

@@ -1,5 +1,6 @@
 //! The one integration-test binary. Each module covers one area.
 
+mod analysis;
 mod batch;
 mod common;
 mod export;
