@@ -220,6 +220,24 @@ impl ZRuns {
     }
 }
 
+/// A grain's body as a dense mask over its (padded) bounding box.
+struct BodyMask {
+    bits: Vec<bool>,
+    lo: Offset,
+    n: [usize; 3],
+}
+
+impl BodyMask {
+    /// Whether offset `p` is a body voxel (false outside the box).
+    fn contains(&self, p: Offset) -> bool {
+        let q = [p[0] - self.lo[0], p[1] - self.lo[1], p[2] - self.lo[2]];
+        if (0..3).any(|a| q[a] < 0 || q[a] as usize >= self.n[a]) {
+            return false;
+        }
+        self.bits[(q[0] as usize * self.n[1] + q[1] as usize) * self.n[2] + q[2] as usize]
+    }
+}
+
 /// Voxels a unit move adds and removes.
 #[derive(Debug, Clone, Default)]
 pub struct MoveSet {
@@ -311,20 +329,15 @@ impl Grain {
     }
 
     /// A dense occupancy mask of the body over its bounding box grown by `pad`.
-    fn mask(&self, pad: i32) -> (Vec<bool>, [i32; 3], [usize; 3]) {
+    fn mask(&self, pad: i32) -> BodyMask {
         let lo = [self.lo[0] - pad, self.lo[1] - pad, self.lo[2] - pad];
-        let n = [
-            (self.hi[0] - lo[0] + 1 + pad) as usize,
-            (self.hi[1] - lo[1] + 1 + pad) as usize,
-            (self.hi[2] - lo[2] + 1 + pad) as usize,
-        ];
-        let mut m = vec![false; n[0] * n[1] * n[2]];
+        let n = [0, 1, 2].map(|a| (self.hi[a] - lo[a] + 1 + pad) as usize);
+        let mut bits = vec![false; n[0] * n[1] * n[2]];
         for o in &self.body {
-            let i = ((o[0] - lo[0]) as usize * n[1] + (o[1] - lo[1]) as usize) * n[2]
-                + (o[2] - lo[2]) as usize;
-            m[i] = true;
+            bits[((o[0] - lo[0]) as usize * n[1] + (o[1] - lo[1]) as usize) * n[2]
+                + (o[2] - lo[2]) as usize] = true;
         }
-        (m, lo, n)
+        BodyMask { bits, lo, n }
     }
 
     /// Moore shell offsets: the 26-neighbour dilation of the body minus the body,
@@ -336,17 +349,8 @@ impl Grain {
     /// ```
     pub fn shell(&self) -> &[Offset] {
         self.shell.get_or_init(|| {
-            let (m, lo, n) = self.mask(2);
-            let at = |p: Offset| -> bool {
-                let q = [p[0] - lo[0], p[1] - lo[1], p[2] - lo[2]];
-                if q.iter()
-                    .zip(n.iter())
-                    .any(|(&c, &len)| c < 0 || c as usize >= len)
-                {
-                    return false;
-                }
-                m[(q[0] as usize * n[1] + q[1] as usize) * n[2] + q[2] as usize]
-            };
+            let mask = self.mask(2);
+            let at = |p: Offset| mask.contains(p);
             let mut out = Vec::new();
             for x in self.lo[0] - 1..=self.hi[0] + 1 {
                 for y in self.lo[1] - 1..=self.hi[1] + 1 {
@@ -373,17 +377,8 @@ impl Grain {
     /// ```
     pub fn move_sets(&self) -> &[MoveSet] {
         self.moves.get_or_init(|| {
-            let (m, lo, n) = self.mask(2);
-            let at = |p: Offset| -> bool {
-                let q = [p[0] - lo[0], p[1] - lo[1], p[2] - lo[2]];
-                if q.iter()
-                    .zip(n.iter())
-                    .any(|(&c, &len)| c < 0 || c as usize >= len)
-                {
-                    return false;
-                }
-                m[(q[0] as usize * n[1] + q[1] as usize) * n[2] + q[2] as usize]
-            };
+            let mask = self.mask(2);
+            let at = |p: Offset| mask.contains(p);
             MOVES
                 .iter()
                 .map(|d| MoveSet {

@@ -403,63 +403,59 @@ fn analyze_reports_fractions_and_particles() {
 
 // ---- bad input: one test per case, each asserting the message ----
 
+/// Generating with the PSD table `fixture_name` fails with a message containing `want`.
+fn assert_psd_error(scratch_name: &str, fixture_name: &str, want: &[&str]) {
+    let e = run_err(
+        scratch_name,
+        &["--psd", fixture(fixture_name).to_str().unwrap()],
+    );
+    for w in want {
+        assert!(e.contains(w), "expected `{w}` in: {e}");
+    }
+}
+
 #[test]
 fn error_negative_size_in_psd() {
-    let e = run_err(
+    assert_psd_error(
         "e-neg",
-        &["--psd", fixture("bad_negative.psd").to_str().unwrap()],
-    );
-    assert!(
-        e.contains("bad_negative.psd:3: size: -2 must be positive"),
-        "{e}"
+        "bad_negative.psd",
+        &["bad_negative.psd:3: size: -2 must be positive"],
     );
 }
 
 #[test]
 fn error_nan_size_in_psd() {
-    let e = run_err(
+    assert_psd_error(
         "e-nan",
-        &["--psd", fixture("bad_nan.psd").to_str().unwrap()],
-    );
-    assert!(
-        e.contains("bad_nan.psd:2: size: `NaN` is not a finite number"),
-        "{e}"
+        "bad_nan.psd",
+        &["bad_nan.psd:2: size: `NaN` is not a finite number"],
     );
 }
 
 #[test]
 fn error_fractions_sum_to_zero() {
-    let e = run_err(
+    assert_psd_error(
         "e-zero",
-        &["--psd", fixture("bad_zero.psd").to_str().unwrap()],
-    );
-    assert!(
-        e.contains("bad_zero.psd") && e.contains("the fractions sum to zero"),
-        "{e}"
+        "bad_zero.psd",
+        &["bad_zero.psd", "the fractions sum to zero"],
     );
 }
 
 #[test]
 fn error_unknown_unit() {
-    let e = run_err(
+    assert_psd_error(
         "e-unit",
-        &["--psd", fixture("bad_unit.csv").to_str().unwrap()],
-    );
-    assert!(
-        e.contains("bad_unit.csv:1: Size (inch): unknown unit `inch`"),
-        "{e}"
+        "bad_unit.csv",
+        &["bad_unit.csv:1: Size (inch): unknown unit `inch`"],
     );
 }
 
 #[test]
 fn error_empty_psd_file() {
-    let e = run_err(
+    assert_psd_error(
         "e-empty",
-        &["--psd", fixture("empty.psd").to_str().unwrap()],
-    );
-    assert!(
-        e.contains("empty.psd:0: table: the PSD table holds no data rows"),
-        "{e}"
+        "empty.psd",
+        &["empty.psd:0: table: the PSD table holds no data rows"],
     );
 }
 
