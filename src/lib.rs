@@ -23,6 +23,7 @@ pub mod lattice;
 pub mod mix;
 pub mod particle;
 pub mod phase;
+pub mod pack;
 pub mod place;
 pub mod progress;
 pub mod psd;

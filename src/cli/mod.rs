@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 
 mod analyze;
 mod generate;
+mod pack;
 pub mod progress;
 pub mod psd_args;
 
@@ -22,6 +23,8 @@ enum Command {
     Generate(generate::GenerateArgs),
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
+    /// Pack grains with the paper's discrete engine (RSA cloud, pseudo-contact mechanics, cof).
+    Pack(pack::PackArgs),
 }
 
 /// Run the parsed command.
@@ -29,5 +32,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Pack(a) => pack::run(a),
     }
 }

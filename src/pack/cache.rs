@@ -1,0 +1,111 @@
+//! A lazily filled cache of exact pair entries per (shape A, shape B, offset).
+//!
+//! An entry is computed from the two shapes' columns the first time a pair of those
+//! shapes is seen at that offset, and kept. Small shape pairs use a dense table over
+//! the offsets at which they can interact; larger pairs (polydisperse beds with grains
+//! up to 74 voxels) a hash map holding only the offsets that actually occurred, so the
+//! memory grows with what the bed does, not with the square of the largest grain.
+
+use super::shape::{compute_pair, PairEntry, Shape};
+use rustc_hash::FxHashMap;
+
+/// Dense tables are used for pairs whose offset box has at most this many cells.
+const DENSE_MAX: usize = 1 << 18;
+/// Total dense cells allowed over all pairs (about 2^23 * 28 bytes = 235 MB would be
+/// too much; this is 2^22 cells ~ 117 MB at most, typically far less).
+const DENSE_BUDGET: usize = 1 << 22;
+
+#[derive(Debug)]
+enum Store {
+    Dense(Vec<Option<PairEntry>>),
+    Sparse(FxHashMap<u32, PairEntry>),
+}
+
+#[derive(Debug)]
+struct Table {
+    lo: [i32; 3],
+    dims: [i32; 3],
+    store: Store,
+}
+
+/// Pair entries of every shape pair.
+#[derive(Debug)]
+pub(crate) struct PairCache {
+    /// The shapes, indexed by class.
+    pub shapes: Vec<Shape>,
+    tables: Vec<Option<Table>>,
+    dense_used: usize,
+    /// Entries computed so far (for the design note's figures).
+    pub computed: u64,
+}
+
+impl PairCache {
+    pub fn new(shapes: Vec<Shape>) -> Self {
+        let n = shapes.len();
+        PairCache {
+            shapes,
+            tables: (0..n * n).map(|_| None).collect(),
+            dense_used: 0,
+            computed: 0,
+        }
+    }
+
+    /// The entry of shape `b` at offset `d` from shape `a`, or `None` when the two
+    /// cannot interact at that offset (bounding boxes more than 2 voxels apart on some
+    /// axis: then the mask is 0 and the area 0).
+    #[inline]
+    pub fn get(&mut self, a: usize, b: usize, d: [i32; 3]) -> Option<PairEntry> {
+        let n = self.shapes.len();
+        let slot = a * n + b;
+        if self.tables[slot].is_none() {
+            self.tables[slot] = Some(self.new_table(a, b));
+        }
+        let t = self.tables[slot].as_mut().expect("table");
+        let mut idx: usize = 0;
+        for k in 0..3 {
+            let u = d[k] - t.lo[k];
+            if u < 0 || u >= t.dims[k] {
+                return None;
+            }
+            idx = idx * t.dims[k] as usize + u as usize;
+        }
+        match &mut t.store {
+            Store::Dense(v) => {
+                if let Some(e) = v[idx] {
+                    return Some(e);
+                }
+                let e = compute_pair(&self.shapes[a], &self.shapes[b], d);
+                v[idx] = Some(e);
+                self.computed += 1;
+                Some(e)
+            }
+            Store::Sparse(m) => {
+                if let Some(e) = m.get(&(idx as u32)) {
+                    return Some(*e);
+                }
+                let e = compute_pair(&self.shapes[a], &self.shapes[b], d);
+                m.insert(idx as u32, e);
+                self.computed += 1;
+                Some(e)
+            }
+        }
+    }
+
+    fn new_table(&mut self, a: usize, b: usize) -> Table {
+        let (sa, sb) = (&self.shapes[a], &self.shapes[b]);
+        let mut lo = [0; 3];
+        let mut dims = [0; 3];
+        for k in 0..3 {
+            lo[k] = sa.lo[k] - sb.hi[k] - 2;
+            dims[k] = (sa.hi[k] - sb.lo[k] + 2) - lo[k] + 1;
+        }
+        let cells = dims.iter().map(|&v| v as usize).product::<usize>();
+        let store = if cells <= DENSE_MAX && self.dense_used + cells <= DENSE_BUDGET {
+            self.dense_used += cells;
+            Store::Dense(vec![None; cells])
+        } else {
+            Store::Sparse(FxHashMap::default())
+        };
+        Table { lo, dims, store }
+    }
+}

@@ -1,0 +1,849 @@
+//! The bed state and one iteration of the engine. See the module doc of
+//! [`crate::pack`] and `formats/engine.md`.
+
+use super::cache::PairCache;
+use super::grid::Grid;
+use super::measure::{self, Measures};
+use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
+use super::shape::{separation, shift_bit, Shape, FACE_BITS, REST_BIT};
+use super::{BedSpec, ClassCount, Mode, PackParams, PackResult, StopReason};
+use crate::error::{Error, Result};
+use crate::grain::MOVES;
+use crate::particle::Particle;
+use crate::progress::Progress;
+use rand::Rng as _;
+
+/// Gap (in voxels, per axis, between bounding boxes) within which two bodies can
+/// interact: dilated bodies overlap only if their boxes are at most 2 voxels apart.
+const INTERACT_GAP: i32 = 2;
+/// Iterations before an isolation test that failed is tried again.
+const RETRY: u64 = 8;
+/// Widest isolation search (gap between bounding boxes).
+const ISO_GAP_MAX: i32 = 40;
+
+/// What one iteration did.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StepStats {
+    /// The iteration just completed (1-based).
+    pub iteration: u64,
+    /// Particles that moved.
+    pub moved: usize,
+    /// Particles that were in provable free fall (their move was not computed).
+    pub falling: usize,
+    /// Bulk packing fraction after the iteration (window rule of [`Measures`]).
+    pub phi_bulk: f64,
+    /// Mean reference-voxel height.
+    pub mean_height: f64,
+}
+
+/// A bed of grains in the packing box, advanced one iteration at a time.
+#[derive(Debug)]
+pub struct Bed {
+    params: PackParams,
+    spec: BedSpec,
+    dims: [i32; 3],
+    cache: PairCache,
+    grid: Grid,
+    shape_of: Vec<usize>,
+    pos: Vec<[i32; 3]>,
+    falling: Vec<bool>,
+    fall_until: Vec<u64>,
+    next_try: Vec<u64>,
+    lonely: Vec<bool>,
+    profile: Vec<i64>,
+    height_sum: i64,
+    t: u64,
+    order: Vec<u32>,
+    noise: Noise,
+    gforce: Vec<f64>,
+    skip: bool,
+    iso_gap: i32,
+    moves: u64,
+    classes: Vec<ClassCount>,
+    history: Vec<(f64, f64, usize)>,
+    stop: Option<StopReason>,
+    scratch: Vec<(u32, [i32; 3])>,
+    mean_diameter: f64,
+    tops: Vec<i32>,
+}
+
+/// Mask of the 9 moves with the given z component.
+fn z_moves(mz: i32) -> u32 {
+    let mut m = 0;
+    for mx in -1..=1 {
+        for my in -1..=1 {
+            m |= 1 << shift_bit(mx, my, mz);
+        }
+    }
+    m
+}
+
+const INV_SQRT3: f64 = 0.577_350_269_189_625_8;
+
+#[inline]
+fn inv_norm(m: [i32; 3]) -> f64 {
+    match m[0].abs() + m[1].abs() + m[2].abs() {
+        1 => 1.0,
+        2 => std::f64::consts::FRAC_1_SQRT_2,
+        _ => INV_SQRT3,
+    }
+}
+
+/// Iterations during which a falling particle stays provably clear of an active body
+/// at separations `sep` (`other_above`: the body is above on z): the separation on an
+/// axis shrinks by at most 1 per iteration on x and y, 2 on z from below, never from
+/// above. 0 = not clear now.
+#[inline]
+fn clear_for(sep: [i32; 3], other_above: bool) -> u64 {
+    let mut best = 0u64;
+    for &s in &sep[..2] {
+        if s >= 3 {
+            best = best.max((s - 2) as u64);
+        }
+    }
+    if sep[2] >= 3 {
+        if other_above {
+            return u64::MAX;
+        }
+        best = best.max(((sep[2] - 3) / 2 + 1) as u64);
+    }
+    best
+}
+
+impl Bed {
+    /// Check the box against the grains and place them by RSA, largest first, in the
+    /// whole box (the paper's initial state). In `rsa` mode a class that cannot be
+    /// placed ends the placement (saturation); in the other modes it is an error.
+    ///
+    /// ```
+    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper,
+    ///     classes: vec![GrainClass { size: 3, count: 10 }] };
+    /// let bed = Bed::from_rsa(&PackParams::default(), &spec).unwrap();
+    /// assert_eq!(bed.len(), 10);
+    /// ```
+    pub fn from_rsa(params: &PackParams, spec: &BedSpec) -> Result<Bed> {
+        params.validate()?;
+        if spec.dims.iter().any(|&d| d == 0 || d > 1 << 24) {
+            return Err(Error::invalid("box", format!("{:?} must be positive", spec.dims)));
+        }
+        let dims = spec.dims.map(|d| d as i32);
+        let mut classes: Vec<(Shape, usize)> = Vec::new();
+        for c in &spec.classes {
+            if c.count == 0 {
+                continue;
+            }
+            if c.size == 0 {
+                return Err(Error::invalid("size", "grain size must be at least 1"));
+            }
+            match classes.iter_mut().find(|(s, _)| s.size == c.size) {
+                Some(e) => e.1 += c.count,
+                None => classes.push((Shape::new(spec.digitisation, c.size), c.count)),
+            }
+        }
+        classes.sort_by(|a, b| b.0.volume.cmp(&a.0.volume));
+        for (s, _) in &classes {
+            let w = s.hi[0] - s.lo[0] + 1;
+            let h = s.hi[2] - s.lo[2] + 1;
+            if dims[0] < 2 * s.ext + 4 || dims[1] < 2 * s.ext + 4 {
+                return Err(Error::invalid(
+                    "box",
+                    format!(
+                        "{}x{} is too narrow for grains of diameter {} voxels: x and y need at least {}",
+                        dims[0], dims[1], s.diameter, 2 * s.ext + 4
+                    ),
+                ));
+            }
+            if dims[2] < h + 1 || w > dims[0] {
+                return Err(Error::invalid(
+                    "box",
+                    format!("height {} is too low for grains of diameter {}", dims[2], s.diameter),
+                ));
+            }
+        }
+        let ext_max = classes.iter().map(|c| c.0.ext).max().unwrap_or(1);
+        let iso_gap = ISO_GAP_MAX.min(dims[0].min(dims[1]) - 2 * ext_max);
+        let shapes: Vec<Shape> = classes.iter().map(|c| c.0.clone()).collect();
+        let gforce = shapes.iter().map(|s| params.gravity_force(s.diameter)).collect();
+        let exts: Vec<i32> = shapes.iter().map(|s| s.ext).collect();
+        let counts = ClassCounts(classes.iter().map(|c| c.1).collect());
+        let mut bed = Bed {
+            params: params.clone(),
+            spec: spec.clone(),
+            dims,
+            cache: PairCache::new(shapes),
+            grid: Grid::new(dims, &exts),
+            shape_of: Vec::new(),
+            pos: Vec::new(),
+            falling: Vec::new(),
+            fall_until: Vec::new(),
+            next_try: Vec::new(),
+            lonely: Vec::new(),
+            profile: vec![0; dims[2] as usize],
+            height_sum: 0,
+            t: 0,
+            order: Vec::new(),
+            noise: Noise::new(params.seed),
+            gforce,
+            skip: params.free_fall_skip
+                && params.mode != Mode::Rsa
+                && params.vibration < 0.4
+                && iso_gap >= 3,
+            iso_gap,
+            moves: 0,
+            classes: Vec::new(),
+            history: Vec::new(),
+            stop: None,
+            scratch: Vec::new(),
+            mean_diameter: 0.0,
+            tops: Vec::new(),
+        };
+        bed.place_rsa(&counts.0)?;
+        let (mut vd, mut v) = (0.0, 0.0);
+        for &s in &bed.shape_of {
+            let sh = &bed.cache.shapes[s];
+            vd += sh.volume as f64 * sh.diameter as f64;
+            v += sh.volume as f64;
+        }
+        bed.mean_diameter = if v > 0.0 { vd / v } else { 1.0 };
+        let n = bed.pos.len();
+        bed.falling = vec![false; n];
+        bed.fall_until = vec![0; n];
+        bed.next_try = vec![0; n];
+        bed.lonely = vec![true; n];
+        bed.order = (0..n as u32).collect();
+        bed.update_horizons();
+        Ok(bed)
+    }
+
+    fn place_rsa(&mut self, counts: &[usize]) -> Result<()> {
+        let mut rng = crate::rng::stream(self.params.seed, "pack-rsa");
+        let mut nb = Vec::new();
+        for (s, &count) in counts.iter().enumerate() {
+            let sh = self.cache.shapes[s].clone();
+            let zlo = -sh.lo[2];
+            let zhi = self.dims[2] - 1 - sh.hi[2];
+            let mut placed = 0;
+            'grains: for _ in 0..count {
+                for _ in 0..self.params.rsa_tries.max(1) {
+                    let p = [
+                        rng.random_range(0..self.dims[0]),
+                        rng.random_range(0..self.dims[1]),
+                        rng.random_range(zlo..=zhi),
+                    ];
+                    nb.clear();
+                    self.gather(s, p, 0, &mut nb, None);
+                    let free = nb.iter().all(|&(j, d)| {
+                        self.cache
+                            .get(s, self.shape_of[j as usize], d)
+                            .is_none_or(|e| e.mask & REST_BIT == 0)
+                    });
+                    if free {
+                        let id = self.pos.len() as u32;
+                        self.pos.push(p);
+                        self.shape_of.push(s);
+                        self.grid.insert(id, s, p);
+                        self.add_profile(s, p[2], 1);
+                        self.height_sum += p[2] as i64;
+                        placed += 1;
+                        continue 'grains;
+                    }
+                }
+                if self.params.mode == Mode::Rsa {
+                    break;
+                }
+                let solid: u64 = self.profile.iter().map(|&v| v as u64).sum();
+                let total = self.dims.iter().map(|&d| d as u64).product::<u64>();
+                return Err(Error::Placement {
+                    phase: "grain".into(),
+                    diameter: sh.diameter,
+                    placed,
+                    count,
+                    tries: self.params.rsa_tries,
+                    reached: solid as f64 / total as f64,
+                    target: (solid + ((count - placed) as u64) * sh.volume as u64) as f64
+                        / total as f64,
+                });
+            }
+            self.classes.push(ClassCount {
+                diameter: sh.diameter,
+                size: sh.size,
+                voxels_each: sh.volume,
+                requested: count,
+                placed,
+            });
+            if placed < count {
+                // RSA saturated: smaller classes are still tried.
+                continue;
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of particles.
+    pub fn len(&self) -> usize {
+        self.pos.len()
+    }
+
+    /// True when the bed holds no particle.
+    pub fn is_empty(&self) -> bool {
+        self.pos.is_empty()
+    }
+
+    /// Iterations done so far.
+    pub fn iteration(&self) -> u64 {
+        self.t
+    }
+
+    /// Sphere centres in voxel coordinates, in particle order.
+    pub fn centres(&self) -> Vec<[f64; 3]> {
+        self.pos
+            .iter()
+            .zip(&self.shape_of)
+            .map(|(p, &s)| {
+                let c = self.cache.shapes[s].centre;
+                [p[0] as f64 + c, p[1] as f64 + c, p[2] as f64 + c]
+            })
+            .collect()
+    }
+
+    #[inline]
+    fn add_profile(&mut self, s: usize, z: i32, sign: i64) {
+        let sh = &self.cache.shapes[s];
+        let z0 = (z + sh.lo[2]) as usize;
+        for (k, &c) in sh.slices.iter().enumerate() {
+            self.profile[z0 + k] += sign * c as i64;
+        }
+    }
+
+    /// Push `(j, d)` for every body `j` (and periodic image) whose bounding box is
+    /// within `gap` voxels of that of shape `s` at `p` on every axis; `d` is the offset
+    /// of `j`'s reference voxel from `p`.
+    fn gather(&self, s: usize, p: [i32; 3], gap: i32, out: &mut Vec<(u32, [i32; 3])>, skip: Option<u32>) {
+        let a = &self.cache.shapes[s];
+        let pos = &self.pos;
+        let shape_of = &self.shape_of;
+        let shapes = &self.cache.shapes;
+        self.grid.query(p, a.ext, gap, |j, shift| {
+            if Some(j) == skip && shift == [0, 0] {
+                return;
+            }
+            let q = pos[j as usize];
+            let d = [q[0] + shift[0] - p[0], q[1] + shift[1] - p[1], q[2] - p[2]];
+            let sep = separation(a, &shapes[shape_of[j as usize]], d);
+            if sep[0] <= gap && sep[1] <= gap && sep[2] <= gap {
+                out.push((j, d));
+            }
+        });
+    }
+
+    fn apply_move(&mut self, i: usize, m: [i32; 3]) {
+        let s = self.shape_of[i];
+        let old = self.pos[i];
+        let new = [
+            (old[0] + m[0]).rem_euclid(self.dims[0]),
+            (old[1] + m[1]).rem_euclid(self.dims[1]),
+            old[2] + m[2],
+        ];
+        self.grid.update(i as u32, s, old, new);
+        if m[2] != 0 {
+            self.add_profile(s, old[2], -1);
+            self.add_profile(s, new[2], 1);
+            self.height_sum += m[2] as i64;
+        }
+        self.pos[i] = new;
+        self.moves += 1;
+    }
+
+    /// Contacts, forces, friction and the move of one particle. Returns true if it moved.
+    fn process(&mut self, i: usize) -> bool {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let id = i as u32;
+        let t = self.t;
+        let mut nb = std::mem::take(&mut self.scratch);
+        nb.clear();
+        self.gather(s, p, INTERACT_GAP, &mut nb, Some(id));
+        let mut blocked = 0u32;
+        let mut area = [0u64; 6];
+        for &(j, d) in &nb {
+            if let Some(e) = self.cache.get(s, self.shape_of[j as usize], d) {
+                debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {j} overlap");
+                blocked |= e.mask;
+                for k in 0..6 {
+                    if e.mask & FACE_BITS[k] != 0 {
+                        area[k] += e.area[k] as u64;
+                    }
+                }
+            }
+        }
+        self.scratch = nb;
+        let touching = blocked != 0;
+        let sh = &self.cache.shapes[s];
+        let mut wall = false;
+        if p[2] + sh.lo[2] == 0 {
+            blocked |= z_moves(-1);
+            area[5] += sh.floor_area[5] as u64;
+            wall = true;
+        }
+        if p[2] + sh.hi[2] == self.dims[2] - 1 {
+            blocked |= z_moves(1);
+            area[4] += sh.top_area[4] as u64;
+            wall = true;
+        }
+        // Forces: gravity, vibration, pseudo-Hertz contacts (Eq. 5-6).
+        let g = self.gforce[s];
+        let mut f = [0.0, 0.0, -g];
+        let vib = self.params.vibration * g;
+        if vib > 0.0 {
+            let dir = (self.noise.bits(t, id, SLOT_VIBRATION) % 4) as usize;
+            f[dir / 2] += if dir % 2 == 0 { vib } else { -vib };
+        }
+        let (ce, sv) = self.params.effective_ce_sv();
+        let mut psum = [0.0f64; 3];
+        if ce * sv > 0.0 {
+            for k in 0..6 {
+                if blocked & FACE_BITS[k] != 0 && area[k] > 0 {
+                    let pk = ce * (area[k] as f64 / 6.0).sqrt() * sv * self.noise.speed(t, id, k);
+                    let ax = k / 2;
+                    f[ax] += if k % 2 == 0 { -pk } else { pk };
+                    psum[ax] += pk;
+                }
+            }
+        }
+        // Friction (Eq. 7), "stick-perp".
+        let ptot = psum[0] + psum[1] + psum[2];
+        let mut stuck = [false; 3];
+        for a in 0..3 {
+            let budget = self.params.cof * (ptot - psum[a]);
+            if f[a].abs() <= budget {
+                f[a] = 0.0;
+                stuck[a] = true;
+            }
+        }
+        // The move (Eq. 8): argmax of F.n, random ties; guarded next best if blocked.
+        let score = |m: [i32; 3]| {
+            (f[0] * m[0] as f64 + f[1] * m[1] as f64 + f[2] * m[2] as f64) * inv_norm(m)
+        };
+        let noise = self.noise;
+        let pick = |eligible: &dyn Fn(usize) -> bool| -> Option<usize> {
+            let mut best: Option<(usize, f64, Option<u64>)> = None;
+            for (k, &m) in MOVES.iter().enumerate() {
+                if !eligible(k) {
+                    continue;
+                }
+                let sc = score(m);
+                match &mut best {
+                    None => best = Some((k, sc, None)),
+                    Some((bk, bs, bt)) => {
+                        if sc > *bs {
+                            best = Some((k, sc, None));
+                        } else if sc == *bs {
+                            let tb = *bt.get_or_insert_with(|| noise.bits(t, id, SLOT_TIE + *bk as u32));
+                            let tk = noise.bits(t, id, SLOT_TIE + k as u32);
+                            if tk > tb {
+                                best = Some((k, sc, Some(tk)));
+                            }
+                        }
+                    }
+                }
+            }
+            best.filter(|b| b.1 > 0.0).map(|b| b.0)
+        };
+        let mut chosen = pick(&|_| true);
+        if let Some(k) = chosen {
+            if blocked & (1 << k) != 0 {
+                chosen = pick(&|k| {
+                    let m = MOVES[k];
+                    blocked & (1 << k) == 0 && (0..3).all(|a| !(stuck[a] && m[a] != 0))
+                });
+            }
+        }
+        const DOWN: usize = 12;
+        self.lonely[i] = !touching && !wall && chosen == Some(DOWN);
+        match chosen {
+            Some(k) => {
+                self.apply_move(i, MOVES[k]);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Run one iteration.
+    ///
+    /// ```
+    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper,
+    ///     classes: vec![GrainClass { size: 3, count: 10 }] };
+    /// let mut bed = Bed::from_rsa(&PackParams::default(), &spec).unwrap();
+    /// let s = bed.step();
+    /// assert_eq!(s.iteration, 1);
+    /// assert!(bed.check_no_overlap().is_ok());
+    /// ```
+    pub fn step(&mut self) -> StepStats {
+        let n = self.pos.len();
+        for (k, o) in self.order.iter_mut().enumerate() {
+            *o = k as u32;
+        }
+        let mut rng = self.noise.order_rng(self.t);
+        shuffle(&mut self.order, &mut rng);
+        let mut moved = 0;
+        let mut falling = 0;
+        for k in 0..n {
+            let i = self.order[k] as usize;
+            if self.falling[i] && self.fall_until[i] > self.t {
+                debug_assert!(self.pos[i][2] + self.cache.shapes[self.shape_of[i]].lo[2] >= 1);
+                self.apply_move(i, [0, 0, -1]);
+                moved += 1;
+                falling += 1;
+            } else if self.process(i) {
+                moved += 1;
+            }
+        }
+        self.t += 1;
+        self.update_horizons();
+        let (phi, h) = self.quick_measures();
+        self.history.push((phi, h, moved));
+        StepStats {
+            iteration: self.t,
+            moved,
+            falling,
+            phi_bulk: phi,
+            mean_height: h,
+        }
+    }
+
+    /// Bulk phi by the window rule and the mean reference height, from the running
+    /// z-profile.
+    fn quick_measures(&mut self) -> (f64, f64) {
+        let top = self.bed_top();
+        let w = measure::bulk_window(top, self.mean_diameter, 2.0);
+        let area = (self.dims[0] as i64 * self.dims[1] as i64) as f64;
+        let solid: i64 = self.profile[w.z0..w.z1].iter().sum();
+        let phi = solid as f64 / (area * (w.z1 - w.z0).max(1) as f64);
+        let h = self.height_sum as f64 / self.pos.len().max(1) as f64;
+        (phi, h)
+    }
+
+    /// Top of the bed: one above the 98th percentile of the particles' highest voxels
+    /// (robust to a few loose grains on top).
+    fn bed_top(&mut self) -> usize {
+        if self.pos.is_empty() {
+            return 1;
+        }
+        self.tops.clear();
+        for (p, &s) in self.pos.iter().zip(&self.shape_of) {
+            self.tops.push(p[2] + self.cache.shapes[s].hi[2]);
+        }
+        let n = self.tops.len();
+        let k = ((n as f64 * 0.98).floor() as usize).min(n - 1);
+        let (_, v, _) = self.tops.select_nth_unstable(k);
+        (*v + 1) as usize
+    }
+
+    /// Check that no two bodies share a voxel and every body is inside the walls.
+    ///
+    /// ```
+    /// # use cempack::pack::*;
+    /// # let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Genmic, classes: vec![GrainClass { size: 5, count: 10 }] };
+    /// let bed = Bed::from_rsa(&PackParams::default(), &spec).unwrap();
+    /// assert!(bed.check_no_overlap().is_ok());
+    /// ```
+    pub fn check_no_overlap(&self) -> std::result::Result<(), String> {
+        let [nx, ny, nz] = self.dims;
+        let mut owner = vec![u32::MAX; (nx as usize) * (ny as usize) * (nz as usize)];
+        for (i, (p, &s)) in self.pos.iter().zip(&self.shape_of).enumerate() {
+            let mut err = None;
+            self.cache.shapes[s].for_each_voxel(|o| {
+                let z = p[2] + o[2];
+                if err.is_some() {
+                    return;
+                }
+                if z < 0 || z >= nz {
+                    err = Some(format!("particle {i} crosses a wall at z = {z}"));
+                    return;
+                }
+                let x = (p[0] + o[0]).rem_euclid(nx);
+                let y = (p[1] + o[1]).rem_euclid(ny);
+                let k = ((x * ny + y) * nz + z) as usize;
+                if owner[k] != u32::MAX {
+                    err = Some(format!("particles {} and {i} overlap at ({x}, {y}, {z})", owner[k]));
+                    return;
+                }
+                owner[k] = i as u32;
+            });
+            if let Some(e) = err {
+                return Err(e);
+            }
+        }
+        Ok(())
+    }
+
+    /// Particles in provable free fall at the current iteration.
+    pub fn falling_count(&self) -> usize {
+        (0..self.pos.len())
+            .filter(|&i| self.falling[i] && self.fall_until[i] > self.t)
+            .count()
+    }
+
+    fn horizon(&mut self, i: usize) -> Option<u64> {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let t = self.t;
+        let sh = &self.cache.shapes[s];
+        let zb = p[2] + sh.lo[2];
+        let zt = p[2] + sh.hi[2];
+        if zb < 2 || zt > self.dims[2] - 2 {
+            return None;
+        }
+        let mut h = (zb - 1) as u64;
+        h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
+        let mut nb = std::mem::take(&mut self.scratch);
+        nb.clear();
+        self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
+        let a = &self.cache.shapes[s];
+        for &(j, d) in &nb {
+            let j = j as usize;
+            let b = &self.cache.shapes[self.shape_of[j]];
+            let sep = separation(a, b, d);
+            if self.falling[j] && self.fall_until[j] > t {
+                if sep.iter().copied().max().unwrap_or(0) < 3 {
+                    h = 0;
+                    break;
+                }
+            } else {
+                let above = d[2] + b.lo[2] - a.hi[2] >= a.lo[2] - d[2] - b.hi[2];
+                h = h.min(clear_for(sep, above));
+                if h == 0 {
+                    break;
+                }
+            }
+        }
+        self.scratch = nb;
+        (h >= 1).then_some(h)
+    }
+
+    /// Particle `i` just stopped falling: bound the horizons of the falling bodies near
+    /// it, which counted it as co-moving.
+    fn clamp(&mut self, i: usize, work: &mut Vec<usize>) {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let t = self.t;
+        let mut nb = Vec::new();
+        self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
+        let b = &self.cache.shapes[s];
+        for &(j, d) in &nb {
+            let j = j as usize;
+            if !(self.falling[j] && self.fall_until[j] > t) {
+                continue;
+            }
+            let a = &self.cache.shapes[self.shape_of[j]];
+            let dj = [-d[0], -d[1], -d[2]];
+            let sep = separation(a, b, dj);
+            let above = dj[2] + b.lo[2] - a.hi[2] >= a.lo[2] - dj[2] - b.hi[2];
+            let c = clear_for(sep, above);
+            let until = t.saturating_add(c);
+            if until < self.fall_until[j] {
+                self.fall_until[j] = until;
+                if c == 0 {
+                    self.falling[j] = false;
+                    self.next_try[j] = t + RETRY;
+                    work.push(j);
+                }
+            }
+        }
+    }
+
+    /// Start, renew or end provable free fall at the start of iteration `t`.
+    fn update_horizons(&mut self) {
+        if !self.skip {
+            return;
+        }
+        let t = self.t;
+        let mut work = Vec::new();
+        for i in 0..self.pos.len() {
+            if self.falling[i] {
+                if self.fall_until[i] > t {
+                    continue;
+                }
+                match self.horizon(i) {
+                    Some(h) => self.fall_until[i] = t + h,
+                    None => {
+                        self.falling[i] = false;
+                        self.next_try[i] = t + RETRY;
+                        work.push(i);
+                    }
+                }
+            } else if self.lonely[i] && self.next_try[i] <= t {
+                match self.horizon(i) {
+                    Some(h) => {
+                        self.falling[i] = true;
+                        self.fall_until[i] = t + h;
+                    }
+                    None => self.next_try[i] = t + RETRY,
+                }
+            }
+            while let Some(a) = work.pop() {
+                self.clamp(a, &mut work);
+            }
+        }
+    }
+
+    /// The stop rule: window means of bulk phi and mean height over two consecutive
+    /// windows, or the iteration cap.
+    fn check_stop(&self) -> Option<StopReason> {
+        let w = self.params.stop.window as usize;
+        let n = self.history.len();
+        if n >= 2 * w {
+            let mean = |r: &[(f64, f64, usize)], k: usize| {
+                r.iter().map(|v| if k == 0 { v.0 } else { v.1 }).sum::<f64>() / r.len() as f64
+            };
+            let (a, b) = (&self.history[n - 2 * w..n - w], &self.history[n - w..]);
+            let (p1, p2) = (mean(a, 0), mean(b, 0));
+            let (h1, h2) = (mean(a, 1), mean(b, 1));
+            let rel = |x: f64, y: f64| (y - x).abs() / x.abs().max(1e-12);
+            if rel(p1, p2) < self.params.stop.phi_rel_tol
+                && rel(h1, h2) < self.params.stop.height_rel_tol
+            {
+                return Some(StopReason::Settled);
+            }
+        }
+        if self.t >= self.params.stop.max_iterations {
+            return Some(StopReason::IterationCap);
+        }
+        None
+    }
+
+    /// Iterate until the stop rule fires (at once in `rsa` mode). Reports progress as
+    /// stage `pack`, iterations of the cap, with the moving count and the bulk phi.
+    pub fn run(&mut self, progress: &dyn Progress) -> StopReason {
+        if self.params.mode == Mode::Rsa {
+            self.stop = Some(StopReason::RsaOnly);
+            return StopReason::RsaOnly;
+        }
+        if let Some(r) = self.stop {
+            return r;
+        }
+        let cap = self.params.stop.max_iterations;
+        loop {
+            if let Some(r) = self.check_stop() {
+                self.stop = Some(r);
+                progress.update("pack", self.t, cap, "done");
+                return r;
+            }
+            let st = self.step();
+            if st.iteration % 10 == 0 || st.iteration == 1 {
+                progress.update(
+                    "pack",
+                    st.iteration,
+                    cap,
+                    &format!(
+                        "moving {} (free fall {}) phi {:.4}",
+                        st.moved, st.falling, st.phi_bulk
+                    ),
+                );
+            }
+        }
+    }
+
+    /// The measures of the current bed.
+    pub fn measures(&mut self) -> Measures {
+        let top = self.bed_top();
+        let n = self.pos.len();
+        let mut moore = vec![0u32; n];
+        let mut face = vec![0u32; n];
+        let mut walls = vec![0u32; n];
+        let mut nb = Vec::new();
+        for i in 0..n {
+            let s = self.shape_of[i];
+            let p = self.pos[i];
+            nb.clear();
+            self.gather(s, p, INTERACT_GAP, &mut nb, Some(i as u32));
+            for &(j, d) in &nb {
+                if let Some(e) = self.cache.get(s, self.shape_of[j as usize], d) {
+                    if e.mask != 0 {
+                        moore[i] += 1;
+                    }
+                    if FACE_BITS.iter().any(|&b| e.mask & b != 0) {
+                        face[i] += 1;
+                    }
+                }
+            }
+            let sh = &self.cache.shapes[s];
+            if p[2] + sh.lo[2] == 0 {
+                walls[i] += 1;
+            }
+            if p[2] + sh.hi[2] == self.dims[2] - 1 {
+                walls[i] += 1;
+            }
+        }
+        let centres_z: Vec<f64> = self.centres().iter().map(|c| c[2]).collect();
+        measure::compute(measure::Input {
+            dims: self.spec.dims,
+            profile: &self.profile,
+            top,
+            mean_diameter: self.mean_diameter,
+            centres_z: &centres_z,
+            moore: &moore,
+            face: &face,
+            walls: &walls,
+        })
+    }
+
+    /// Measure the bed and hand it over as a [`PackResult`].
+    pub fn finish(mut self) -> PackResult {
+        let measures = self.measures();
+        let particles = self
+            .centres()
+            .into_iter()
+            .enumerate()
+            .map(|(k, c)| {
+                let sh = &self.cache.shapes[self.shape_of[k]];
+                Particle {
+                    id: k as u32 + 2,
+                    phase: self.params.phase,
+                    centre: c,
+                    diameter: sh.diameter,
+                    voxels: sh.volume,
+                }
+            })
+            .collect();
+        let bodies = self
+            .cache
+            .shapes
+            .iter()
+            .map(|s| {
+                let mut v = Vec::with_capacity(s.volume as usize);
+                s.for_each_voxel(|o| v.push(o));
+                (v, s.hi[2])
+            })
+            .collect();
+        let w = self.params.stop.window as usize;
+        let last = &self.history[self.history.len().saturating_sub(w)..];
+        let moving_fraction = if last.is_empty() || self.pos.is_empty() {
+            0.0
+        } else {
+            last.iter().map(|h| h.2 as f64).sum::<f64>() / (last.len() * self.pos.len()) as f64
+        };
+        PackResult {
+            particles,
+            measures,
+            classes: self.classes.clone(),
+            iterations: self.t,
+            stop_reason: self.stop.unwrap_or(StopReason::IterationCap),
+            moves: self.moves,
+            moving_fraction,
+            pair_entries: self.cache.computed,
+            dims: self.spec.dims,
+            resolution_um: self.spec.resolution_um,
+            phase: self.params.phase,
+            bodies,
+            refs: self.pos.iter().copied().zip(self.shape_of.iter().copied()).collect(),
+        }
+    }
+}
+
+struct ClassCounts(Vec<usize>);

@@ -1,0 +1,77 @@
+//! Counter-based random numbers for the engine.
+//!
+//! Every random quantity of particle `id` at iteration `t` is a pure function of
+//! (seed, t, id, slot), built on [`crate::rng::splitmix64`]: no generator state is
+//! carried between particles, so the results do not depend on the processing order, on
+//! the thread count, or on whether a particle's iteration was computed at all (the
+//! free-fall skip relies on this). The per-iteration processing order is a
+//! Fisher-Yates shuffle driven by a [`crate::rng::Rng`] seeded from (seed, t).
+
+use crate::rng::{derive_seed, splitmix64};
+
+/// Slot of the vibration direction.
+pub(crate) const SLOT_VIBRATION: u32 = 64;
+/// First slot of the tie-breaking keys (one per move).
+pub(crate) const SLOT_TIE: u32 = 128;
+
+/// The engine's noise source.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Noise {
+    key: u64,
+    order_key: u64,
+}
+
+impl Noise {
+    pub fn new(seed: u64) -> Self {
+        Noise {
+            key: derive_seed(seed, "pack-noise"),
+            order_key: derive_seed(seed, "pack-order"),
+        }
+    }
+
+    /// 64 random bits for (t, id, slot).
+    #[inline]
+    pub fn bits(&self, t: u64, id: u32, slot: u32) -> u64 {
+        splitmix64(splitmix64(self.key ^ splitmix64(t)) ^ (((id as u64) << 32) | slot as u64))
+    }
+
+    /// A uniform in (0, 1].
+    #[inline]
+    fn unit(&self, t: u64, id: u32, slot: u32) -> f64 {
+        ((self.bits(t, id, slot) >> 11) + 1) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    /// A standard normal (Box-Muller, cosine branch) for (t, id, k).
+    #[inline]
+    pub fn normal(&self, t: u64, id: u32, k: u32) -> f64 {
+        let u1 = self.unit(t, id, 2 * k);
+        let u2 = self.unit(t, id, 2 * k + 1);
+        (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+    }
+
+    /// The Maxwell speed |v| of a 3-D velocity with N(0, 1) components, for face `face`.
+    #[inline]
+    pub fn speed(&self, t: u64, id: u32, face: usize) -> f64 {
+        let b = 3 * face as u32;
+        let (a, c, d) = (
+            self.normal(t, id, b),
+            self.normal(t, id, b + 1),
+            self.normal(t, id, b + 2),
+        );
+        (a * a + c * c + d * d).sqrt()
+    }
+
+    /// The generator of the processing order of iteration `t`.
+    pub fn order_rng(&self, t: u64) -> crate::rng::Rng {
+        crate::rng::seeded(self.order_key ^ splitmix64(t.wrapping_add(1)))
+    }
+}
+
+/// Fisher-Yates shuffle with a portable bounded draw (multiply-shift).
+pub(crate) fn shuffle(v: &mut [u32], rng: &mut crate::rng::Rng) {
+    use rand::RngCore;
+    for i in (1..v.len()).rev() {
+        let j = ((rng.next_u64() as u128 * (i as u128 + 1)) >> 64) as usize;
+        v.swap(i, j);
+    }
+}
