@@ -188,7 +188,10 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         )
     };
     if shares.is_empty() || shares.iter().all(|c| c.0 == 0) {
-        bail!("the size distribution has no grain of 2 voxels or more at {} um/voxel", a.resolution_um);
+        bail!(
+            "the size distribution has no grain of 2 voxels or more at {} um/voxel",
+            a.resolution_um
+        );
     }
     let vol_mean: f64 = {
         let (mut vd, mut v) = (0.0, 0.0);
@@ -232,7 +235,10 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
             if c.size == 0 {
                 fines_dropped += c.count as u64 * c.voxels_each as u64;
             } else if c.count > 0 {
-                out.push(GrainClass { size: c.size, count: c.count });
+                out.push(GrainClass {
+                    size: c.size,
+                    count: c.count,
+                });
             }
         }
         out
@@ -241,7 +247,8 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         .iter()
         .map(|c| c.count as u64 * lib.get(rule, c.size).volume() as u64)
         .sum();
-    let lz = lz.unwrap_or_else(|| ((solid as f64 / (lx * ly) as f64 / 0.05).ceil() as usize).max(8));
+    let lz =
+        lz.unwrap_or_else(|| ((solid as f64 / (lx * ly) as f64 / 0.05).ceil() as usize).max(8));
     let spec = BedSpec {
         dims: [lx, ly, lz],
         resolution_um: a.resolution_um,

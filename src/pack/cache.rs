@@ -10,14 +10,16 @@ use super::shape::{compute_pair, PairEntry, Shape};
 use rustc_hash::FxHashMap;
 
 /// Dense tables are used for pairs whose offset box has at most this many cells.
-const DENSE_MAX: usize = 1 << 18;
-/// Total dense cells allowed over all pairs (about 2^23 * 28 bytes = 235 MB would be
-/// too much; this is 2^22 cells ~ 117 MB at most, typically far less).
-const DENSE_BUDGET: usize = 1 << 22;
+const DENSE_MAX: usize = 1 << 21;
+/// Total dense cells allowed over all pairs (2 bytes each: 32 MB at most).
+const DENSE_BUDGET: usize = 1 << 24;
 
 #[derive(Debug)]
 enum Store {
-    Dense(Vec<Option<PairEntry>>),
+    /// Per offset: 0 = not computed, 1 = no interaction, k >= 2 = `entries[k - 2]` of
+    /// the cache (distinct entries are shared, so the table is 2 bytes per offset and
+    /// stays in cache).
+    Dense(Vec<u16>),
     Sparse(FxHashMap<u32, PairEntry>),
 }
 
@@ -34,9 +36,19 @@ pub(crate) struct PairCache {
     /// The shapes, indexed by class.
     pub shapes: Vec<Shape>,
     tables: Vec<Option<Table>>,
+    entries: Vec<PairEntry>,
+    index: FxHashMap<PairEntry, u16>,
+    overflow: FxHashMap<(u32, u32), PairEntry>,
     dense_used: usize,
     /// Entries computed so far (for the design note's figures).
     pub computed: u64,
+}
+
+impl std::hash::Hash for PairEntry {
+    fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
+        self.mask.hash(h);
+        self.area.hash(h);
+    }
 }
 
 impl PairCache {
@@ -45,16 +57,43 @@ impl PairCache {
         PairCache {
             shapes,
             tables: (0..n * n).map(|_| None).collect(),
+            entries: Vec::new(),
+            index: FxHashMap::default(),
+            overflow: FxHashMap::default(),
             dense_used: 0,
             computed: 0,
         }
     }
 
-    /// The entry of shape `b` at offset `d` from shape `a`, or `None` when the two
-    /// cannot interact at that offset (bounding boxes more than 2 voxels apart on some
-    /// axis: then the mask is 0 and the area 0).
+    /// The entry of shape `b` at offset `d` from shape `a`, or `None` when the
+    /// bounding boxes are more than 2 voxels apart on some axis (then nothing
+    /// interacts).
     #[inline]
     pub fn get(&mut self, a: usize, b: usize, d: [i32; 3]) -> Option<PairEntry> {
+        let slot = a * self.shapes.len() + b;
+        if let Some(t) = &self.tables[slot] {
+            let mut idx: usize = 0;
+            for k in 0..3 {
+                let u = d[k] - t.lo[k];
+                if u < 0 || u >= t.dims[k] {
+                    return None;
+                }
+                idx = idx * t.dims[k] as usize + u as usize;
+            }
+            if let Store::Dense(v) = &t.store {
+                match v[idx] {
+                    0 => {}
+                    1 => return Some(PairEntry::default()),
+                    k => return Some(self.entries[k as usize - 2]),
+                }
+            }
+        }
+        self.get_slow(a, b, d)
+    }
+
+    #[cold]
+    #[inline(never)]
+    fn get_slow(&mut self, a: usize, b: usize, d: [i32; 3]) -> Option<PairEntry> {
         let n = self.shapes.len();
         let slot = a * n + b;
         if self.tables[slot].is_none() {
@@ -71,12 +110,23 @@ impl PairCache {
         }
         match &mut t.store {
             Store::Dense(v) => {
-                if let Some(e) = v[idx] {
-                    return Some(e);
+                if let Some(e) = self.overflow.get(&(slot as u32, idx as u32)) {
+                    return Some(*e);
                 }
                 let e = compute_pair(&self.shapes[a], &self.shapes[b], d);
-                v[idx] = Some(e);
                 self.computed += 1;
+                if e == PairEntry::default() {
+                    v[idx] = 1;
+                } else if let Some(&k) = self.index.get(&e) {
+                    v[idx] = k;
+                } else if self.entries.len() < (u16::MAX - 2) as usize {
+                    let k = self.entries.len() as u16 + 2;
+                    self.entries.push(e);
+                    self.index.insert(e, k);
+                    v[idx] = k;
+                } else {
+                    self.overflow.insert((slot as u32, idx as u32), e);
+                }
                 Some(e)
             }
             Store::Sparse(m) => {
@@ -102,7 +152,7 @@ impl PairCache {
         let cells = dims.iter().map(|&v| v as usize).product::<usize>();
         let store = if cells <= DENSE_MAX && self.dense_used + cells <= DENSE_BUDGET {
             self.dense_used += cells;
-            Store::Dense(vec![None; cells])
+            Store::Dense(vec![0u16; cells])
         } else {
             Store::Sparse(FxHashMap::default())
         };

@@ -65,6 +65,8 @@ pub struct Bed {
     scratch: Vec<(u32, [i32; 3])>,
     mean_diameter: f64,
     tops: Vec<i32>,
+    /// Diagnostic counters of the free-fall bookkeeping.
+    pub diag: [u64; 6],
 }
 
 /// Mask of the 9 moves with the given z component.
@@ -110,6 +112,39 @@ fn clear_for(sep: [i32; 3], other_above: bool) -> u64 {
     best
 }
 
+/// Euclidean slack of a pair: centre distance minus both reaches minus the diagonal of
+/// a 2-voxel Chebyshev gap. Positive slack means the bodies are at Chebyshev distance 3
+/// or more.
+#[inline]
+fn slack(a: &Shape, b: &Shape, d: [i32; 3]) -> f64 {
+    let off = b.centre - a.centre;
+    let v = [d[0] as f64 + off, d[1] as f64 + off, d[2] as f64 + off];
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt() - a.reach - b.reach - 2.0 * 3f64.sqrt()
+}
+
+/// Iterations a falling body `a` stays provably clear of an active body `b` at offset
+/// `d`: the better of the per-axis bound and the Euclidean one (the relative
+/// displacement per iteration is at most sqrt(6)).
+#[inline]
+fn pair_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> u64 {
+    let sep = separation(a, b, d);
+    let above = d[2] + b.lo[2] - a.hi[2] >= a.lo[2] - d[2] - b.hi[2];
+    let axis = clear_for(sep, above);
+    let sl = slack(a, b, d) - 1e-9;
+    let eu = if sl > 0.0 {
+        (sl / 6f64.sqrt()).ceil() as u64
+    } else {
+        0
+    };
+    axis.max(eu)
+}
+
+/// Two co-falling bodies are at Chebyshev distance 3 or more.
+#[inline]
+fn static_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> bool {
+    separation(a, b, d).iter().any(|&v| v >= 3) || slack(a, b, d) > 1e-9
+}
+
 impl Bed {
     /// Check the box against the grains and place them by RSA, largest first, in the
     /// whole box (the paper's initial state). In `rsa` mode a class that cannot be
@@ -124,9 +159,123 @@ impl Bed {
     /// assert_eq!(bed.len(), 10);
     /// ```
     pub fn from_rsa(params: &PackParams, spec: &BedSpec) -> Result<Bed> {
+        let (mut bed, counts) = Bed::empty(params, spec)?;
+        bed.place_rsa(&counts)?;
+        bed.ready();
+        Ok(bed)
+    }
+
+    /// A bed with grains at given reference voxels (x and y are wrapped into the box);
+    /// `spec.classes` is ignored. Fails when a grain crosses a wall or two overlap.
+    ///
+    /// ```
+    /// use cempack::pack::{Bed, BedSpec, PackParams};
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
+    /// let bed = Bed::from_grains(&PackParams::default(), &spec, &[(3, [5, 5, 10]), (3, [5, 5, 17])]).unwrap();
+    /// assert_eq!(bed.len(), 2);
+    /// assert!(Bed::from_grains(&PackParams::default(), &spec, &[(3, [5, 5, 10]), (3, [5, 5, 15])]).is_err());
+    /// ```
+    pub fn from_grains(
+        params: &PackParams,
+        spec: &BedSpec,
+        grains: &[(u32, [i32; 3])],
+    ) -> Result<Bed> {
+        let mut spec = spec.clone();
+        spec.classes.clear();
+        for &(size, _) in grains {
+            match spec.classes.iter_mut().find(|c| c.size == size) {
+                Some(c) => c.count += 1,
+                None => spec.classes.push(super::GrainClass { size, count: 1 }),
+            }
+        }
+        let (mut bed, counts) = Bed::empty(params, &spec)?;
+        let mut nb = Vec::new();
+        for (k, &(size, p)) in grains.iter().enumerate() {
+            let s = bed
+                .cache
+                .shapes
+                .iter()
+                .position(|sh| sh.size == size)
+                .expect("shape");
+            let sh = &bed.cache.shapes[s];
+            let p = [
+                p[0].rem_euclid(bed.dims[0]),
+                p[1].rem_euclid(bed.dims[1]),
+                p[2],
+            ];
+            if p[2] + sh.lo[2] < 0 || p[2] + sh.hi[2] >= bed.dims[2] {
+                return Err(Error::invalid(
+                    "grains",
+                    format!("grain {k} crosses a wall"),
+                ));
+            }
+            nb.clear();
+            bed.gather(s, p, 0, &mut nb, None);
+            for &(j, d) in &nb {
+                if bed
+                    .cache
+                    .get(s, bed.shape_of[j as usize], d)
+                    .is_some_and(|e| e.mask & REST_BIT != 0)
+                {
+                    return Err(Error::invalid(
+                        "grains",
+                        format!("grains {j} and {k} overlap"),
+                    ));
+                }
+            }
+            bed.push_grain(s, p);
+        }
+        bed.classes = bed
+            .cache
+            .shapes
+            .iter()
+            .zip(&counts)
+            .map(|(sh, &c)| ClassCount {
+                diameter: sh.diameter,
+                size: sh.size,
+                voxels_each: sh.volume,
+                requested: c,
+                placed: c,
+            })
+            .collect();
+        bed.ready();
+        Ok(bed)
+    }
+
+    fn push_grain(&mut self, s: usize, p: [i32; 3]) {
+        let id = self.pos.len() as u32;
+        self.pos.push(p);
+        self.shape_of.push(s);
+        self.grid.insert(id, s, p);
+        self.add_profile(s, p[2], 1);
+        self.height_sum += p[2] as i64;
+    }
+
+    fn ready(&mut self) {
+        let (mut vd, mut v) = (0.0, 0.0);
+        for &s in &self.shape_of {
+            let sh = &self.cache.shapes[s];
+            vd += sh.volume as f64 * sh.diameter as f64;
+            v += sh.volume as f64;
+        }
+        self.mean_diameter = if v > 0.0 { vd / v } else { 1.0 };
+        let n = self.pos.len();
+        self.falling = vec![false; n];
+        self.fall_until = vec![0; n];
+        self.next_try = vec![0; n];
+        self.lonely = vec![true; n];
+        self.order = (0..n as u32).collect();
+        self.update_horizons();
+    }
+
+    fn empty(params: &PackParams, spec: &BedSpec) -> Result<(Bed, Vec<usize>)> {
         params.validate()?;
         if spec.dims.iter().any(|&d| d == 0 || d > 1 << 24) {
-            return Err(Error::invalid("box", format!("{:?} must be positive", spec.dims)));
+            return Err(Error::invalid(
+                "box",
+                format!("{:?} must be positive", spec.dims),
+            ));
         }
         let dims = spec.dims.map(|d| d as i32);
         let mut classes: Vec<(Shape, usize)> = Vec::new();
@@ -158,17 +307,23 @@ impl Bed {
             if dims[2] < h + 1 || w > dims[0] {
                 return Err(Error::invalid(
                     "box",
-                    format!("height {} is too low for grains of diameter {}", dims[2], s.diameter),
+                    format!(
+                        "height {} is too low for grains of diameter {}",
+                        dims[2], s.diameter
+                    ),
                 ));
             }
         }
         let ext_max = classes.iter().map(|c| c.0.ext).max().unwrap_or(1);
         let iso_gap = ISO_GAP_MAX.min(dims[0].min(dims[1]) - 2 * ext_max);
         let shapes: Vec<Shape> = classes.iter().map(|c| c.0.clone()).collect();
-        let gforce = shapes.iter().map(|s| params.gravity_force(s.diameter)).collect();
+        let gforce = shapes
+            .iter()
+            .map(|s| params.gravity_force(s.diameter))
+            .collect();
         let exts: Vec<i32> = shapes.iter().map(|s| s.ext).collect();
         let counts = ClassCounts(classes.iter().map(|c| c.1).collect());
-        let mut bed = Bed {
+        let bed = Bed {
             params: params.clone(),
             spec: spec.clone(),
             dims,
@@ -198,23 +353,9 @@ impl Bed {
             scratch: Vec::new(),
             mean_diameter: 0.0,
             tops: Vec::new(),
+            diag: [0; 6],
         };
-        bed.place_rsa(&counts.0)?;
-        let (mut vd, mut v) = (0.0, 0.0);
-        for &s in &bed.shape_of {
-            let sh = &bed.cache.shapes[s];
-            vd += sh.volume as f64 * sh.diameter as f64;
-            v += sh.volume as f64;
-        }
-        bed.mean_diameter = if v > 0.0 { vd / v } else { 1.0 };
-        let n = bed.pos.len();
-        bed.falling = vec![false; n];
-        bed.fall_until = vec![0; n];
-        bed.next_try = vec![0; n];
-        bed.lonely = vec![true; n];
-        bed.order = (0..n as u32).collect();
-        bed.update_horizons();
-        Ok(bed)
+        Ok((bed, counts.0))
     }
 
     fn place_rsa(&mut self, counts: &[usize]) -> Result<()> {
@@ -240,12 +381,7 @@ impl Bed {
                             .is_none_or(|e| e.mask & REST_BIT == 0)
                     });
                     if free {
-                        let id = self.pos.len() as u32;
-                        self.pos.push(p);
-                        self.shape_of.push(s);
-                        self.grid.insert(id, s, p);
-                        self.add_profile(s, p[2], 1);
-                        self.height_sum += p[2] as i64;
+                        self.push_grain(s, p);
                         placed += 1;
                         continue 'grains;
                     }
@@ -320,20 +456,23 @@ impl Bed {
     /// Push `(j, d)` for every body `j` (and periodic image) whose bounding box is
     /// within `gap` voxels of that of shape `s` at `p` on every axis; `d` is the offset
     /// of `j`'s reference voxel from `p`.
-    fn gather(&self, s: usize, p: [i32; 3], gap: i32, out: &mut Vec<(u32, [i32; 3])>, skip: Option<u32>) {
-        let a = &self.cache.shapes[s];
-        let pos = &self.pos;
-        let shape_of = &self.shape_of;
+    fn gather(
+        &self,
+        s: usize,
+        p: [i32; 3],
+        gap: i32,
+        out: &mut Vec<(u32, [i32; 3])>,
+        skip: Option<u32>,
+    ) {
         let shapes = &self.cache.shapes;
-        self.grid.query(p, a.ext, gap, |j, shift| {
-            if Some(j) == skip && shift == [0, 0] {
+        let a = &shapes[s];
+        self.grid.query(p, a.ext, gap, |r, d| {
+            if Some(r.id) == skip && d == [0, 0, 0] {
                 return;
             }
-            let q = pos[j as usize];
-            let d = [q[0] + shift[0] - p[0], q[1] + shift[1] - p[1], q[2] - p[2]];
-            let sep = separation(a, &shapes[shape_of[j as usize]], d);
+            let sep = separation(a, &shapes[r.shape as usize], d);
             if sep[0] <= gap && sep[1] <= gap && sep[2] <= gap {
-                out.push((j, d));
+                out.push((r.id, d));
             }
         });
     }
@@ -362,23 +501,28 @@ impl Bed {
         let p = self.pos[i];
         let id = i as u32;
         let t = self.t;
-        let mut nb = std::mem::take(&mut self.scratch);
-        nb.clear();
-        self.gather(s, p, INTERACT_GAP, &mut nb, Some(id));
         let mut blocked = 0u32;
         let mut area = [0u64; 6];
-        for &(j, d) in &nb {
-            if let Some(e) = self.cache.get(s, self.shape_of[j as usize], d) {
-                debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {j} overlap");
-                blocked |= e.mask;
-                for k in 0..6 {
-                    if e.mask & FACE_BITS[k] != 0 {
-                        area[k] += e.area[k] as u64;
+        {
+            let cache = &mut self.cache;
+            let ext = cache.shapes[s].ext;
+            self.grid.query(p, ext, INTERACT_GAP, |r, d| {
+                if r.id == id && d == [0, 0, 0] {
+                    return;
+                }
+                if let Some(e) = cache.get(s, r.shape as usize, d) {
+                    debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {} overlap", r.id);
+                    if e.mask != 0 {
+                        blocked |= e.mask;
+                        for k in 0..6 {
+                            if e.mask & FACE_BITS[k] != 0 {
+                                area[k] += e.area[k] as u64;
+                            }
+                        }
                     }
                 }
-            }
+            });
         }
-        self.scratch = nb;
         let touching = blocked != 0;
         let sh = &self.cache.shapes[s];
         let mut wall = false;
@@ -440,7 +584,8 @@ impl Bed {
                         if sc > *bs {
                             best = Some((k, sc, None));
                         } else if sc == *bs {
-                            let tb = *bt.get_or_insert_with(|| noise.bits(t, id, SLOT_TIE + *bk as u32));
+                            let tb =
+                                *bt.get_or_insert_with(|| noise.bits(t, id, SLOT_TIE + *bk as u32));
                             let tk = noise.bits(t, id, SLOT_TIE + k as u32);
                             if tk > tb {
                                 best = Some((k, sc, Some(tk)));
@@ -570,7 +715,10 @@ impl Bed {
                 let y = (p[1] + o[1]).rem_euclid(ny);
                 let k = ((x * ny + y) * nz + z) as usize;
                 if owner[k] != u32::MAX {
-                    err = Some(format!("particles {} and {i} overlap at ({x}, {y}, {z})", owner[k]));
+                    err = Some(format!(
+                        "particles {} and {i} overlap at ({x}, {y}, {z})",
+                        owner[k]
+                    ));
                     return;
                 }
                 owner[k] = i as u32;
@@ -596,7 +744,9 @@ impl Bed {
         let sh = &self.cache.shapes[s];
         let zb = p[2] + sh.lo[2];
         let zt = p[2] + sh.hi[2];
+        self.diag[0] += 1;
         if zb < 2 || zt > self.dims[2] - 2 {
+            self.diag[1] += 1;
             return None;
         }
         let mut h = (zb - 1) as u64;
@@ -608,21 +758,25 @@ impl Bed {
         for &(j, d) in &nb {
             let j = j as usize;
             let b = &self.cache.shapes[self.shape_of[j]];
-            let sep = separation(a, b, d);
             if self.falling[j] && self.fall_until[j] > t {
-                if sep.iter().copied().max().unwrap_or(0) < 3 {
+                if !static_clear(a, b, d) {
+                    self.diag[2] += 1;
                     h = 0;
                     break;
                 }
             } else {
-                let above = d[2] + b.lo[2] - a.hi[2] >= a.lo[2] - d[2] - b.hi[2];
-                h = h.min(clear_for(sep, above));
+                h = h.min(pair_clear(a, b, d));
                 if h == 0 {
+                    self.diag[3] += 1;
                     break;
                 }
             }
         }
         self.scratch = nb;
+        if h >= 1 {
+            self.diag[4] += 1;
+            self.diag[5] += h;
+        }
         (h >= 1).then_some(h)
     }
 
@@ -641,10 +795,7 @@ impl Bed {
                 continue;
             }
             let a = &self.cache.shapes[self.shape_of[j]];
-            let dj = [-d[0], -d[1], -d[2]];
-            let sep = separation(a, b, dj);
-            let above = dj[2] + b.lo[2] - a.hi[2] >= a.lo[2] - dj[2] - b.hi[2];
-            let c = clear_for(sep, above);
+            let c = pair_clear(a, b, [-d[0], -d[1], -d[2]]);
             let until = t.saturating_add(c);
             if until < self.fall_until[j] {
                 self.fall_until[j] = until;
@@ -699,7 +850,10 @@ impl Bed {
         let n = self.history.len();
         if n >= 2 * w {
             let mean = |r: &[(f64, f64, usize)], k: usize| {
-                r.iter().map(|v| if k == 0 { v.0 } else { v.1 }).sum::<f64>() / r.len() as f64
+                r.iter()
+                    .map(|v| if k == 0 { v.0 } else { v.1 })
+                    .sum::<f64>()
+                    / r.len() as f64
             };
             let (a, b) = (&self.history[n - 2 * w..n - w], &self.history[n - w..]);
             let (p1, p2) = (mean(a, 0), mean(b, 0));
@@ -715,6 +869,11 @@ impl Bed {
             return Some(StopReason::IterationCap);
         }
         None
+    }
+
+    /// True when the stop rule (window means or the cap) would stop the run now.
+    pub fn settled(&self) -> bool {
+        self.check_stop().is_some()
     }
 
     /// Iterate until the stop rule fires (at once in `rsa` mode). Reports progress as
@@ -749,9 +908,22 @@ impl Bed {
         }
     }
 
-    /// The measures of the current bed.
-    pub fn measures(&mut self) -> Measures {
-        let top = self.bed_top();
+    /// Per particle: (bodies meeting its Moore shell, bodies blocking one of its 6 face
+    /// moves, walls it touches).
+    ///
+    /// ```
+    /// use cempack::pack::{Bed, BedSpec, PackParams};
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
+    /// let mut bed = Bed::from_grains(&PackParams::default(), &spec, &[(3, [5, 5, 3]), (3, [5, 5, 10])]).unwrap();
+    /// assert_eq!(bed.contacts(), vec![(1, 1, 1), (1, 1, 0)]);
+    /// ```
+    pub fn contacts(&mut self) -> Vec<(u32, u32, u32)> {
+        let (m, f, w) = self.contact_counts();
+        (0..m.len()).map(|i| (m[i], f[i], w[i])).collect()
+    }
+
+    fn contact_counts(&mut self) -> (Vec<u32>, Vec<u32>, Vec<u32>) {
         let n = self.pos.len();
         let mut moore = vec![0u32; n];
         let mut face = vec![0u32; n];
@@ -780,6 +952,13 @@ impl Bed {
                 walls[i] += 1;
             }
         }
+        (moore, face, walls)
+    }
+
+    /// The measures of the current bed.
+    pub fn measures(&mut self) -> Measures {
+        let top = self.bed_top();
+        let (moore, face, walls) = self.contact_counts();
         let centres_z: Vec<f64> = self.centres().iter().map(|c| c[2]).collect();
         measure::compute(measure::Input {
             dims: self.spec.dims,
@@ -841,7 +1020,12 @@ impl Bed {
             resolution_um: self.spec.resolution_um,
             phase: self.params.phase,
             bodies,
-            refs: self.pos.iter().copied().zip(self.shape_of.iter().copied()).collect(),
+            refs: self
+                .pos
+                .iter()
+                .copied()
+                .zip(self.shape_of.iter().copied())
+                .collect(),
         }
     }
 }

@@ -11,13 +11,21 @@
 //! of the query range separately, so a neighbour met through two images (a large grain
 //! in a narrow box) is reported twice, with the two offsets.
 
+/// A particle as stored in its cell: reference voxel, id and shape.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct Rec {
+    pub p: [i32; 3],
+    pub id: u32,
+    pub shape: u32,
+}
+
 /// One level.
 #[derive(Debug)]
 struct Level {
     emax: i32,
     side: i32,
     n: [i32; 3],
-    cells: Vec<Vec<u32>>,
+    cells: Vec<Vec<Rec>>,
 }
 
 /// The grid.
@@ -82,7 +90,11 @@ impl Grid {
     pub fn insert(&mut self, id: u32, shape: usize, p: [i32; 3]) {
         let l = &mut self.levels[self.level_of[shape]];
         let c = Self::cell_of(l, p);
-        l.cells[c].push(id);
+        l.cells[c].push(Rec {
+            p,
+            id,
+            shape: shape as u32,
+        });
     }
 
     /// Move particle `id` from `old` to `new` (reference voxels inside the box).
@@ -91,19 +103,26 @@ impl Grid {
         let l = &mut self.levels[self.level_of[shape]];
         let a = Self::cell_of(l, old);
         let b = Self::cell_of(l, new);
-        if a != b {
-            let v = &mut l.cells[a];
-            let k = v.iter().position(|&x| x == id).expect("particle in its cell");
-            v.swap_remove(k);
-            l.cells[b].push(id);
+        let v = &mut l.cells[a];
+        let k = v
+            .iter()
+            .position(|r| r.id == id)
+            .expect("particle in its cell");
+        if a == b {
+            v[k].p = new;
+        } else {
+            let mut r = v.swap_remove(k);
+            r.p = new;
+            l.cells[b].push(r);
         }
     }
 
-    /// Call `f(j, shift)` for every particle `j` whose reference voxel, moved by
-    /// `shift` (a multiple of the box on x and y), lies within `ext + emax(level) + gap`
-    /// of `p` on every axis. The caller computes the offset `pos[j] + shift - p`.
+    /// Call `f(rec, d)` for every particle in the cells that can hold a reference voxel
+    /// within `ext + emax(level) + gap` of `p` on every axis, with `d` the offset of its
+    /// (periodic image's) reference voxel from `p`. Candidates farther away may be
+    /// reported too; the caller filters.
     #[inline]
-    pub fn query(&self, p: [i32; 3], ext: i32, gap: i32, mut f: impl FnMut(u32, [i32; 2])) {
+    pub fn query(&self, p: [i32; 3], ext: i32, gap: i32, mut f: impl FnMut(&Rec, [i32; 3])) {
         for l in &self.levels {
             let r = ext + l.emax + gap;
             // z: walls, clamp.
@@ -119,8 +138,8 @@ impl Grid {
                         for cy in cy0..=cy1 {
                             let base = ((cx * l.n[1] + cy) * l.n[2]) as usize;
                             for cz in z0..=z1 {
-                                for &j in &l.cells[base + cz as usize] {
-                                    f(j, [sx, sy]);
+                                for r in &l.cells[base + cz as usize] {
+                                    f(r, [r.p[0] + sx - p[0], r.p[1] + sy - p[1], r.p[2] - p[2]]);
                                 }
                             }
                         }

@@ -37,9 +37,7 @@ pub fn bulk_window(top: usize, mean_diameter: f64, floor_d: f64) -> Window {
         Window {
             z0: top / 4,
             z1: (3 * top / 4).max(top / 4 + 1),
-            rule: format!(
-                "middle half of the bed (shorter than {floor_d} d + 2 d + 1 voxel)"
-            ),
+            rule: format!("middle half of the bed (shorter than {floor_d} d + 2 d + 1 voxel)"),
         }
     }
 }
@@ -111,7 +109,11 @@ fn mean_of(h: &[u64]) -> f64 {
     if n == 0 {
         return 0.0;
     }
-    h.iter().enumerate().map(|(k, &c)| k as f64 * c as f64).sum::<f64>() / n as f64
+    h.iter()
+        .enumerate()
+        .map(|(k, &c)| k as f64 * c as f64)
+        .sum::<f64>()
+        / n as f64
 }
 
 pub(crate) fn compute(inp: Input) -> Measures {

@@ -182,7 +182,10 @@ impl PackParams {
             if v.is_finite() && v >= 0.0 {
                 Ok(())
             } else {
-                Err(Error::invalid(name, format!("{v} must be a non-negative number")))
+                Err(Error::invalid(
+                    name,
+                    format!("{v} must be a non-negative number"),
+                ))
             }
         };
         nonneg("cof", self.cof)?;

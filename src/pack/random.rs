@@ -49,16 +49,15 @@ impl Noise {
         (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
     }
 
-    /// The Maxwell speed |v| of a 3-D velocity with N(0, 1) components, for face `face`.
+    /// The Maxwell speed |v| of a 3-D velocity with N(0, 1) components, for face `face`:
+    /// |v|^2 is chi-square with 3 degrees of freedom, drawn exactly as an exponential of
+    /// mean 2 (two components, -2 ln u1) plus the square of a Box-Muller normal.
     #[inline]
     pub fn speed(&self, t: u64, id: u32, face: usize) -> f64 {
-        let b = 3 * face as u32;
-        let (a, c, d) = (
-            self.normal(t, id, b),
-            self.normal(t, id, b + 1),
-            self.normal(t, id, b + 2),
-        );
-        (a * a + c * c + d * d).sqrt()
+        let b = 4 * face as u32;
+        let e = -2.0 * self.unit(t, id, b).ln();
+        let n = self.normal(t, id, 2 * face as u32 + 1_000);
+        (e + n * n).sqrt()
     }
 
     /// The generator of the processing order of iteration `t`.

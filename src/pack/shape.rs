@@ -41,14 +41,14 @@ pub(crate) const FACE_BITS: [u32; 6] = [
     1 << 12, // (0,0,-1)
 ];
 
-
 /// Exact pair quantities for one centre offset.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub(crate) struct PairEntry {
     /// 27-bit overlap mask (see the module doc).
     pub mask: u32,
-    /// Binned D2 area in 1/6 voxel units (zero when the bodies overlap at rest).
-    pub area: [u32; 6],
+    /// Binned D2 area in 1/6 voxel units (zero when the bodies overlap at rest;
+    /// saturating at 65535).
+    pub area: [u16; 6],
 }
 
 /// A digitised sphere in column form.
@@ -68,6 +68,8 @@ pub(crate) struct Shape {
     pub ext: i32,
     /// Sphere centre relative to the reference voxel (same on every axis).
     pub centre: f64,
+    /// Largest Euclidean distance of a body voxel from the centre.
+    pub reach: f64,
     wy: i32,
     cols: Vec<(i32, i32)>,
     dwy: i32,
@@ -146,7 +148,22 @@ impl Shape {
                 dcols[((x - lo[0] + 1) * dwy + (y - lo[1] + 1)) as usize] = acc;
             }
         }
-        let ext = lo.iter().chain(hi.iter()).map(|v| v.abs()).max().unwrap_or(0);
+        let ext = lo
+            .iter()
+            .chain(hi.iter())
+            .map(|v| v.abs())
+            .max()
+            .unwrap_or(0);
+        let c = g.centre[0];
+        let reach = g
+            .body
+            .iter()
+            .map(|o| {
+                let (x, y, z) = (o[0] as f64 - c, o[1] as f64 - c, o[2] as f64 - c);
+                x * x + y * y + z * z
+            })
+            .fold(0.0f64, f64::max)
+            .sqrt();
         let mut s = Shape {
             size,
             diameter: g.diameter(),
@@ -155,6 +172,7 @@ impl Shape {
             hi,
             ext,
             centre: g.centre[0],
+            reach,
             wy,
             cols,
             dwy,
@@ -195,8 +213,7 @@ impl Shape {
     /// Dilated column at (x, y).
     #[inline]
     pub fn dcol(&self, x: i32, y: i32) -> Option<(i32, i32)> {
-        if x < self.lo[0] - 1 || x > self.hi[0] + 1 || y < self.lo[1] - 1 || y > self.hi[1] + 1
-        {
+        if x < self.lo[0] - 1 || x > self.hi[0] + 1 || y < self.lo[1] - 1 || y > self.hi[1] + 1 {
             return None;
         }
         let c = self.dcols[((x - self.lo[0] + 1) * self.dwy + (y - self.lo[1] + 1)) as usize];
@@ -276,7 +293,10 @@ pub(crate) fn compute_pair(a: &Shape, b: &Shape, d: [i32; 3]) -> PairEntry {
             }
         }
     }
-    PairEntry { mask, area }
+    PairEntry {
+        mask,
+        area: area.map(|v| v.min(u16::MAX as u32) as u16),
+    }
 }
 
 #[cfg(test)]
@@ -318,9 +338,18 @@ mod tests {
     #[test]
     fn pair_entries_match_brute_force() {
         let pairs = [
-            (Shape::new(Digitisation::Paper, 3), Shape::new(Digitisation::Paper, 2)),
-            (Shape::new(Digitisation::Genmic, 6), Shape::new(Digitisation::Genmic, 3)),
-            (Shape::new(Digitisation::Genmic, 2), Shape::new(Digitisation::Genmic, 9)),
+            (
+                Shape::new(Digitisation::Paper, 3),
+                Shape::new(Digitisation::Paper, 2),
+            ),
+            (
+                Shape::new(Digitisation::Genmic, 6),
+                Shape::new(Digitisation::Genmic, 3),
+            ),
+            (
+                Shape::new(Digitisation::Genmic, 2),
+                Shape::new(Digitisation::Genmic, 9),
+            ),
         ];
         for (a, b) in &pairs {
             let va = voxels(a);
@@ -334,13 +363,18 @@ mod tests {
                     for dz in -r..=r {
                         let d = [dx, dy, dz];
                         let e = compute_pair(a, b, d);
-                        let vbd: HashSet<[i32; 3]> =
-                            vb.iter().map(|o| [o[0] + d[0], o[1] + d[1], o[2] + d[2]]).collect();
+                        let vbd: HashSet<[i32; 3]> = vb
+                            .iter()
+                            .map(|o| [o[0] + d[0], o[1] + d[1], o[2] + d[2]])
+                            .collect();
                         let mut mask = 0;
                         for mx in -1..=1 {
                             for my in -1..=1 {
                                 for mz in -1..=1 {
-                                    if va.iter().any(|o| vbd.contains(&[o[0] + mx, o[1] + my, o[2] + mz])) {
+                                    if va
+                                        .iter()
+                                        .any(|o| vbd.contains(&[o[0] + mx, o[1] + my, o[2] + mz]))
+                                    {
                                         mask |= 1 << shift_bit(mx, my, mz);
                                     }
                                 }
@@ -352,10 +386,13 @@ mod tests {
                             for o in &da {
                                 if db.contains(&[o[0] - d[0], o[1] - d[1], o[2] - d[2]]) {
                                     let c = a.centre;
-                                    bin_voxel([o[0] as f64 - c, o[1] as f64 - c, o[2] as f64 - c], &mut bins);
+                                    bin_voxel(
+                                        [o[0] as f64 - c, o[1] as f64 - c, o[2] as f64 - c],
+                                        &mut bins,
+                                    );
                                 }
                             }
-                            assert_eq!(e.area, bins, "area at {d:?}");
+                            assert_eq!(e.area, bins.map(|v| v as u16), "area at {d:?}");
                         }
                     }
                 }

@@ -1,0 +1,255 @@
+//! The packing engine: no overlap, mode and friction ordering, free fall, periodic
+//! wrap, exactness of the free-fall skip, determinism, the CLI.
+
+use crate::common::{cempack, scratch, stderr};
+use cempack::grain::Digitisation;
+use cempack::pack::{self, Bed, BedSpec, GrainClass, Mode, PackParams};
+use cempack::progress::Silent;
+
+fn spec(dims: [usize; 3], rule: Digitisation, classes: &[(u32, usize)]) -> BedSpec {
+    BedSpec {
+        dims,
+        resolution_um: 1.0,
+        digitisation: rule,
+        classes: classes
+            .iter()
+            .map(|&(size, count)| GrainClass { size, count })
+            .collect(),
+    }
+}
+
+fn params(mode: Mode, cof: f64, seed: u64) -> PackParams {
+    let mut p = PackParams {
+        mode,
+        cof,
+        seed,
+        ..PackParams::default()
+    };
+    p.stop.max_iterations = 4000;
+    p
+}
+
+#[test]
+fn no_overlap_after_every_iteration() {
+    // Mono and polydisperse (genmic 3..11 voxels), with friction, through the fall and
+    // the settling.
+    for (rule, classes, cof) in [
+        (Digitisation::Paper, vec![(3, 70)], 0.3),
+        (
+            Digitisation::Genmic,
+            vec![(11, 6), (7, 20), (4, 60), (3, 80)],
+            0.0,
+        ),
+    ] {
+        let s = spec([30, 30, 120], rule, &classes);
+        let mut bed = Bed::from_rsa(&params(Mode::Contact, cof, 5), &s).unwrap();
+        bed.check_no_overlap().unwrap();
+        for _ in 0..400 {
+            bed.step();
+            if let Err(e) = bed.check_no_overlap() {
+                panic!("iteration {}: {e}", bed.iteration());
+            }
+        }
+        let r = bed.finish();
+        assert!(
+            r.measures.packing_fraction_bulk > 0.35,
+            "{}",
+            r.measures.packing_fraction_bulk
+        );
+    }
+}
+
+fn bulk(mode: Mode, cof: f64, seed: u64) -> f64 {
+    let s = spec([40, 40, 600], Digitisation::Paper, &[(4, 350)]);
+    let mut p = params(mode, cof, seed);
+    if mode == Mode::Rsa {
+        p.rsa_tries = 20_000;
+    }
+    let s = if mode == Mode::Rsa {
+        spec([40, 40, 80], Digitisation::Paper, &[(4, 2000)])
+    } else {
+        s
+    };
+    pack::run(&p, &s, &Silent)
+        .unwrap()
+        .measures
+        .packing_fraction_bulk
+}
+
+#[test]
+fn rsa_below_gravity_below_contact() {
+    let rsa = bulk(Mode::Rsa, 0.0, 1);
+    let gravity = bulk(Mode::Gravity, 0.0, 1);
+    let contact = bulk(Mode::Contact, 0.0, 1);
+    assert!(rsa < 0.40, "rsa {rsa}");
+    assert!(
+        rsa < gravity && gravity < contact,
+        "rsa {rsa} gravity {gravity} contact {contact}"
+    );
+}
+
+#[test]
+fn phi_falls_as_cof_rises() {
+    let phis: Vec<f64> = [0.0, 0.7, 2.0]
+        .iter()
+        .map(|&c| bulk(Mode::Contact, c, 2))
+        .collect();
+    assert!(phis[0] > phis[1] && phis[1] > phis[2], "{phis:?}");
+}
+
+#[test]
+fn a_free_falling_particle_only_moves_down() {
+    for skip in [true, false] {
+        let s = spec([40, 40, 200], Digitisation::Paper, &[]);
+        let mut p = params(Mode::Contact, 0.0, 3);
+        p.free_fall_skip = skip;
+        // Two grains far apart and one pair about to touch, high in the box.
+        let mut bed = Bed::from_grains(&p, &s, &[(4, [10, 10, 150]), (4, [30, 30, 100])]).unwrap();
+        let mut prev = bed.centres();
+        for _ in 0..90 {
+            bed.step();
+            let now = bed.centres();
+            for (a, b) in prev.iter().zip(&now) {
+                assert_eq!((a[0], a[1]), (b[0], b[1]), "moved sideways while falling");
+                assert_eq!(b[2], a[2] - 1.0, "did not fall one voxel");
+            }
+            prev = now;
+        }
+        assert_eq!(prev[1][2], 10.0);
+    }
+}
+
+/// The event-driven skip of provably isolated falling grains changes nothing.
+#[test]
+fn free_fall_skip_is_exact() {
+    let s = spec([36, 36, 400], Digitisation::Genmic, &[(9, 40), (5, 60)]);
+    let run = |skip: bool| {
+        let mut p = params(Mode::Contact, 0.3, 9);
+        p.free_fall_skip = skip;
+        p.stop.max_iterations = 700;
+        let r = pack::run(&p, &s, &Silent).unwrap();
+        (r.particles, r.iterations, r.moves)
+    };
+    assert_eq!(run(true), run(false));
+}
+
+/// Shifting the initial state across the periodic x and y boundaries shifts the
+/// result: contacts, moves and wrap are exact through the boundaries.
+#[test]
+fn periodic_wrap_in_x_and_y() {
+    let s = spec([30, 26, 100], Digitisation::Paper, &[(3, 50)]);
+    let p = params(Mode::Contact, 0.0, 4);
+    let rsa = Bed::from_rsa(&p, &s).unwrap();
+    let grains: Vec<(u32, [i32; 3])> = rsa
+        .centres()
+        .iter()
+        .map(|c| (3, [c[0] as i32, c[1] as i32, c[2] as i32]))
+        .collect();
+    let shifted: Vec<(u32, [i32; 3])> = grains
+        .iter()
+        .map(|&(r, q)| (r, [q[0] + 17, q[1] + 11, q[2]]))
+        .collect();
+    let mut a = Bed::from_grains(&p, &s, &grains).unwrap();
+    let mut b = Bed::from_grains(&p, &s, &shifted).unwrap();
+    for _ in 0..300 {
+        a.step();
+        b.step();
+    }
+    for (ca, cb) in a.centres().iter().zip(&b.centres()) {
+        assert_eq!((ca[0] + 17.0).rem_euclid(30.0), cb[0]);
+        assert_eq!((ca[1] + 11.0).rem_euclid(26.0), cb[1]);
+        assert_eq!(ca[2], cb[2]);
+    }
+    // A pair touching across the x boundary is a face contact.
+    let mut c = Bed::from_grains(&p, &s, &[(3, [3, 10, 50]), (3, [26, 10, 50])]).unwrap();
+    assert_eq!(c.contacts(), vec![(1, 1, 0), (1, 1, 0)]);
+}
+
+#[test]
+fn pack_cli_writes_outputs_and_is_thread_independent() {
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let dir = scratch(&format!("pack-cli-{threads}"));
+        let o = cempack(&[
+            "pack",
+            "--radius",
+            "3",
+            "--count",
+            "60",
+            "--box",
+            "24x24x200",
+            "--cof",
+            "0.3",
+            "--seed",
+            "7",
+            "--threads",
+            threads,
+            "--max-iterations",
+            "800",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        outs.push(dir);
+    }
+    for f in ["bed.img", "bed.pimg", "bed.particles.csv"] {
+        let a = std::fs::read(outs[0].join(f)).unwrap();
+        let b = std::fs::read(outs[1].join(f)).unwrap();
+        assert_eq!(a, b, "{f} differs between --threads 1 and 2");
+    }
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(outs[0].join("bed.json")).unwrap()).unwrap();
+    for key in [
+        "packing_fraction_bulk",
+        "bulk_window",
+        "coordination_mean",
+        "coordination_histogram",
+        "iterations",
+        "stop_reason",
+        "particles",
+        "wall_seconds",
+        "seed",
+        "params",
+        "face_contacts_mean",
+        "rattlers",
+        "profile",
+        "packing_fraction_deep",
+    ] {
+        assert!(json.get(key).is_some(), "bed.json lacks {key}");
+    }
+    assert_eq!(json["particles"], 60);
+    assert_eq!(json["params"]["cof"], 0.3);
+    let img = std::fs::read_to_string(outs[0].join("bed.img")).unwrap();
+    assert!(img.starts_with("Version: 7.0\nX_Size: 24\nY_Size: 24\n"));
+    let solid = img.lines().skip(5).filter(|l| *l == "1").count();
+    assert_eq!(solid, 60 * 123);
+}
+
+#[test]
+fn pack_cli_rejects_bad_input() {
+    let dir = scratch("pack-bad");
+    let out = dir.to_str().unwrap();
+    let o = cempack(&[
+        "pack", "--radius", "3", "--count", "5", "--box", "24xfoo", "--out", out,
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--box 24xfoo"), "{}", stderr(&o));
+    let o = cempack(&[
+        "pack",
+        "--radius",
+        "9",
+        "--count",
+        "5",
+        "--box",
+        "20x20x100",
+        "--out",
+        out,
+    ]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("too narrow"), "{}", stderr(&o));
+    let o = cempack(&["pack", "--psd", "cement140", "--count", "5", "--out", out]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("--bed-height"), "{}", stderr(&o));
+    assert!(!dir.join("bed.json").exists());
+}
