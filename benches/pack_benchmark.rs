@@ -43,6 +43,10 @@ fn main() {
         .split('x')
         .map(|v| v.parse().expect("--box"))
         .collect();
+    let no_settle = args.iter().any(|a| a == "--no-settle");
+    if let Some(v) = get("--phi-tol") {
+        params.stop.phi_rel_tol = v.parse().expect("--phi-tol");
+    }
     let trace: u64 = get("--trace")
         .map(|v| v.parse().expect("--trace"))
         .unwrap_or(0);
@@ -76,7 +80,7 @@ fn main() {
             if s.iteration >= params.stop.max_iterations {
                 break;
             }
-            if s.iteration > 2 * params.stop.window && bed.settled() {
+            if !no_settle && s.iteration > 2 * params.stop.window && bed.settled() {
                 break;
             }
         }

@@ -24,7 +24,7 @@ enum Command {
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
     /// Pack grains with the paper's discrete engine (RSA cloud, pseudo-contact mechanics, cof).
-    Pack(pack::PackArgs),
+    Pack(Box<pack::PackArgs>),
 }
 
 /// Run the parsed command.
@@ -32,6 +32,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
         Command::Analyze(a) => analyze::run(a),
-        Command::Pack(a) => pack::run(a),
+        Command::Pack(a) => pack::run(*a),
     }
 }

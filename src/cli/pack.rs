@@ -86,6 +86,9 @@ pub struct PackArgs {
     /// Iteration cap of the stop rule.
     #[arg(long, default_value_t = 20_000)]
     pub max_iterations: u64,
+    /// Iterations per window of the stop rule.
+    #[arg(long, default_value_t = 500)]
+    pub window: u64,
     /// Compute every particle every iteration (no free-fall skip; same result, slower).
     #[arg(long)]
     pub no_skip: bool,
@@ -271,6 +274,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         ..PackParams::default()
     };
     params.stop.max_iterations = a.max_iterations;
+    params.stop.window = a.window;
     if params.mode == Mode::Rsa {
         params.rsa_tries = 20_000;
     }

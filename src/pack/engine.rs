@@ -291,7 +291,7 @@ impl Bed {
                 None => classes.push((Shape::new(spec.digitisation, c.size), c.count)),
             }
         }
-        classes.sort_by(|a, b| b.0.volume.cmp(&a.0.volume));
+        classes.sort_by_key(|c| std::cmp::Reverse(c.0.volume));
         for (s, _) in &classes {
             let w = s.hi[0] - s.lo[0] + 1;
             let h = s.hi[2] - s.lo[2] + 1;
@@ -378,7 +378,7 @@ impl Bed {
                     let free = nb.iter().all(|&(j, d)| {
                         self.cache
                             .get(s, self.shape_of[j as usize], d)
-                            .is_none_or(|e| e.mask & REST_BIT == 0)
+                            .map_or(true, |e| e.mask & REST_BIT == 0)
                     });
                     if free {
                         self.push_grain(s, p);

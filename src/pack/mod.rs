@@ -41,6 +41,8 @@
 //! assert!(r.measures.packing_fraction_bulk > 0.3);
 //! ```
 
+#![allow(clippy::needless_range_loop)] // loops over the 3 axes and 6 faces read best indexed
+
 mod cache;
 mod engine;
 mod grid;
@@ -105,8 +107,8 @@ pub struct StopRule {
 impl Default for StopRule {
     fn default() -> Self {
         StopRule {
-            window: 100,
-            phi_rel_tol: 1e-4,
+            window: 500,
+            phi_rel_tol: 5e-4,
             height_rel_tol: 1e-3,
             max_iterations: 20_000,
         }
