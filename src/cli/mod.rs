@@ -7,6 +7,7 @@ mod batch;
 mod config_file;
 mod convert;
 mod generate;
+mod pack;
 pub mod progress;
 pub mod psd_args;
 
@@ -29,6 +30,8 @@ enum Command {
     Analyze(analyze::AnalyzeArgs),
     /// Export an image for ParaView, Fiji, ITK, NumPy or LBM codes (.vti .vtk .raw/.mhd .npy .tif), or a particle list as .vtp.
     Convert(Box<convert::ConvertArgs>),
+    /// Pack grains with the paper's discrete engine (RSA cloud, pseudo-contact mechanics, cof).
+    Pack(Box<pack::PackArgs>),
 }
 
 /// Run the parsed command.
@@ -38,5 +41,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(a) => analyze::run(a),
         Command::Batch(a) => batch::run(a),
         Command::Convert(a) => convert::run(*a),
+        Command::Pack(a) => pack::run(*a),
     }
 }

@@ -5,5 +5,6 @@ mod batch;
 mod common;
 mod export;
 mod generate;
+mod pack;
 mod psd;
 mod vcctl;
