@@ -9,11 +9,16 @@
 //! - [`mix`]: solid phases, densities and w/c conversion;
 //! - [`place`]: random sequential addition (RSA);
 //! - [`generate`]: the whole job, PSD in, images out;
+//! - [`clinker`]: clinker phases from measured correlation functions;
+//! - [`analysis`]: two-point correlation (FFT) and surface-area fractions;
+//! - [`render`]: PNG slices and SVG plots;
 //! - [`io`]: one module per file format (specs in `formats/`).
 //!
 //! The library never prints and never exits; progress goes through callbacks.
 #![warn(missing_docs)]
 
+pub mod analysis;
+pub mod clinker;
 pub mod error;
 pub mod generate;
 pub mod grain;
@@ -26,6 +31,7 @@ pub mod phase;
 pub mod place;
 pub mod progress;
 pub mod psd;
+pub mod render;
 pub mod rng;
 pub mod summary;
 

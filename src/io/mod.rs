@@ -2,6 +2,8 @@
 //! format; the full specification is in `formats/<name>.md`.
 
 pub mod atomic;
+pub mod correlation;
 pub mod particles;
+pub mod pfc;
 pub mod psd_table;
 pub mod vcctl;

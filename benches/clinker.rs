@@ -1,0 +1,82 @@
+//! Release benchmark of the clinker distribution (reports/clinker-bench.md):
+//! `cargo bench --bench clinker -- [N] [SEED]`.
+
+#[path = "../tests/it/spheres.rs"]
+mod spheres;
+
+use cempack::clinker::{distribute_with_particles, ClinkerData};
+use cempack::progress::Silent;
+use std::time::Instant;
+
+fn main() {
+    let args: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
+    let n: usize = args.first().and_then(|a| a.parse().ok()).unwrap_or(100);
+    let seed: u64 = args.get(1).and_then(|a| a.parse().ok()).unwrap_or(1);
+    // w/c 0.40: cement volume fraction 1/3.15 / (1/3.15 + 0.40)
+    let solid = (1.0 / 3.15) / (1.0 / 3.15 + 0.40);
+    let t0 = Instant::now();
+    let (mut img, pimg) = spheres::sphere_paste(
+        n,
+        solid,
+        &spheres::cement140_classes(n as u32 * 2 / 5),
+        seed,
+    );
+    let t_build = t0.elapsed().as_secs_f64();
+    let data = ClinkerData::builtin("cement140").unwrap();
+    let t1 = Instant::now();
+    let rep = distribute_with_particles(&mut img, &pimg, &data, seed, &Silent).unwrap();
+    let t_dist = t1.elapsed().as_secs_f64();
+    println!("box {n}^3, seed {seed}, solid fraction {:.4} (target {solid:.4}), test image built in {t_build:.2} s", img.solid_fraction());
+    println!(
+        "distribute: {t_dist:.3} s for {} splits, {} clinker voxels ({} fines)",
+        rep.splits.len(),
+        rep.clinker_voxels,
+        rep.fine_voxels
+    );
+    println!("| phase | target vol | vol | err | target surf | surf | err |");
+    println!("|---|---|---|---|---|---|---|");
+    for p in &rep.phases {
+        println!(
+            "| {} | {:.4} | {:.4} | {:+.4} | {:.4} | {:.4} | {:+.4} |",
+            p.phase,
+            p.target_volume,
+            p.volume,
+            p.volume - p.target_volume,
+            p.target_surface,
+            p.surface,
+            p.surface - p.target_surface
+        );
+    }
+    println!();
+    println!("| split | file | field xi um | alpha | swaps | surface met | max err normalised S(r), r<=10um | rms normalised | max err raw S(r), r<=10um |");
+    println!("|---|---|---|---|---|---|---|---|---|");
+    for s in &rep.splits {
+        println!(
+            "| {} | {} | {:.2} | {:.2} | {} | {} | {:.4} | {:.4} | {:.4} |",
+            s.name,
+            s.file,
+            s.field_length_um,
+            s.field_exponent,
+            s.swaps,
+            s.surface_met,
+            s.max_error_10um,
+            s.rms_error,
+            s.max_raw_error_10um
+        );
+    }
+    for s in &rep.splits {
+        println!(
+            "\n{}: r_um, target and measured normalised S(r), target and measured raw S(r):",
+            s.name
+        );
+        for k in 0..s.r_um.len().min(16) {
+            println!(
+                "  {:>4} {:.4} {:.4} {:.4} {:.4}",
+                s.r_um[k], s.target_s[k], s.measured_s[k], s.target_raw_s[k], s.measured_raw_s[k]
+            );
+        }
+    }
+}

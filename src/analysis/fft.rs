@@ -1,0 +1,146 @@
+//! A 3D complex FFT over a periodic box, in the lattice's memory order (z fastest).
+//!
+//! Built from rustfft's one-dimensional transforms along z, y and x. The **scalar**
+//! planner is used on purpose: its results do not depend on which SIMD instructions
+//! the CPU offers, so thresholds taken on FFT-filtered fields (and so whole images)
+//! are the same on every machine. The transform runs on one thread.
+
+use rustfft::num_complex::Complex64;
+use rustfft::{Fft, FftPlanner};
+use std::sync::Arc;
+
+/// Forward and inverse 3D transforms for one box size.
+pub struct Fft3 {
+    dims: [usize; 3],
+    forward: [Arc<dyn Fft<f64>>; 3],
+    inverse: [Arc<dyn Fft<f64>>; 3],
+}
+
+impl std::fmt::Debug for Fft3 {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Fft3").field("dims", &self.dims).finish()
+    }
+}
+
+impl Fft3 {
+    /// Plan the transforms for a box of `dims` (x, y, z).
+    ///
+    /// ```
+    /// let f = cempack::analysis::fft::Fft3::new([4, 3, 2]);
+    /// assert_eq!(f.len(), 24);
+    /// ```
+    pub fn new(dims: [usize; 3]) -> Self {
+        let mut p = FftPlanner::new();
+        let forward = [
+            p.plan_fft_forward(dims[0].max(1)),
+            p.plan_fft_forward(dims[1].max(1)),
+            p.plan_fft_forward(dims[2].max(1)),
+        ];
+        let inverse = [
+            p.plan_fft_inverse(dims[0].max(1)),
+            p.plan_fft_inverse(dims[1].max(1)),
+            p.plan_fft_inverse(dims[2].max(1)),
+        ];
+        Fft3 {
+            dims,
+            forward,
+            inverse,
+        }
+    }
+
+    /// Number of points.
+    ///
+    /// ```
+    /// assert_eq!(cempack::analysis::fft::Fft3::new([2, 2, 2]).len(), 8);
+    /// ```
+    pub fn len(&self) -> usize {
+        self.dims.iter().product()
+    }
+
+    /// True for an empty box.
+    ///
+    /// ```
+    /// assert!(!cempack::analysis::fft::Fft3::new([1, 1, 1]).is_empty());
+    /// ```
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// Forward transform in place (no scaling).
+    ///
+    /// ```
+    /// use rustfft::num_complex::Complex64;
+    /// let f = cempack::analysis::fft::Fft3::new([2, 2, 2]);
+    /// let mut d = vec![Complex64::new(1.0, 0.0); 8];
+    /// f.forward(&mut d);
+    /// assert!((d[0].re - 8.0).abs() < 1e-12 && d[1].norm() < 1e-12);
+    /// ```
+    pub fn forward(&self, data: &mut [Complex64]) {
+        self.run(data, &self.forward);
+    }
+
+    /// Inverse transform in place, scaled by 1/N so that `inverse(forward(x)) == x`.
+    ///
+    /// ```
+    /// use rustfft::num_complex::Complex64;
+    /// let f = cempack::analysis::fft::Fft3::new([3, 4, 5]);
+    /// let x: Vec<Complex64> = (0..60).map(|i| Complex64::new(i as f64, 0.0)).collect();
+    /// let mut d = x.clone();
+    /// f.forward(&mut d);
+    /// f.inverse(&mut d);
+    /// assert!(d.iter().zip(&x).all(|(a, b)| (a - b).norm() < 1e-9));
+    /// ```
+    pub fn inverse(&self, data: &mut [Complex64]) {
+        self.run(data, &self.inverse);
+        let s = 1.0 / self.len() as f64;
+        for v in data.iter_mut() {
+            *v *= s;
+        }
+    }
+
+    fn run(&self, data: &mut [Complex64], plans: &[Arc<dyn Fft<f64>>; 3]) {
+        assert_eq!(data.len(), self.len(), "FFT buffer of the wrong size");
+        let [nx, ny, nz] = self.dims;
+        if self.is_empty() {
+            return;
+        }
+        // z: contiguous lines.
+        let mut scratch = vec![Complex64::default(); plans[2].get_inplace_scratch_len()];
+        plans[2].process_with_scratch(data, &mut scratch);
+        // y: gather the nz lines of one x plane into a block, transform, scatter back.
+        let mut block = vec![Complex64::default(); ny * nz];
+        let mut scratch = vec![Complex64::default(); plans[1].get_inplace_scratch_len()];
+        for x in 0..nx {
+            let plane = &mut data[x * ny * nz..(x + 1) * ny * nz];
+            for y in 0..ny {
+                for z in 0..nz {
+                    block[z * ny + y] = plane[y * nz + z];
+                }
+            }
+            plans[1].process_with_scratch(&mut block, &mut scratch);
+            for y in 0..ny {
+                for z in 0..nz {
+                    plane[y * nz + z] = block[z * ny + y];
+                }
+            }
+        }
+        // x: for each y, gather the (x, z) block.
+        let mut block = vec![Complex64::default(); nx * nz];
+        let mut scratch = vec![Complex64::default(); plans[0].get_inplace_scratch_len()];
+        for y in 0..ny {
+            for x in 0..nx {
+                let base = (x * ny + y) * nz;
+                for z in 0..nz {
+                    block[z * nx + x] = data[base + z];
+                }
+            }
+            plans[0].process_with_scratch(&mut block, &mut scratch);
+            for x in 0..nx {
+                let base = (x * ny + y) * nz;
+                for z in 0..nz {
+                    data[base + z] = block[z * nx + x];
+                }
+            }
+        }
+    }
+}
