@@ -3,9 +3,11 @@
 use clap::{Parser, Subcommand};
 
 mod analyze;
+mod distribute;
 mod generate;
 pub mod progress;
 pub mod psd_args;
+mod render;
 
 /// cempack: initial microstructures of fresh cement paste for VCCTL/CEMHYD3D,
 /// THAMES and lattice-Boltzmann codes.
@@ -22,6 +24,11 @@ enum Command {
     Generate(generate::GenerateArgs),
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
     Analyze(analyze::AnalyzeArgs),
+    /// Distribute clinker phases (C3S, C2S, C3A, C4AF, alkali sulfates) over the cement
+    /// of an image from measured phase fractions and correlation functions.
+    Distribute(distribute::DistributeArgs),
+    /// Draw PNG slices (xy, xz, yz) with a phase legend and SVG plots of an image.
+    Render(render::RenderArgs),
 }
 
 /// Run the parsed command.
@@ -29,5 +36,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Generate(a) => generate::run(a),
         Command::Analyze(a) => analyze::run(a),
+        Command::Distribute(a) => distribute::run(a),
+        Command::Render(a) => render::run(a),
     }
 }

@@ -58,9 +58,8 @@ pub(crate) fn normal_quantile(p: f64) -> f64 {
 /// between two points has normalised covariance `g(rho)`:
 /// `g = (1 / (2 pi p (1-p))) * integral_0^asin(rho) exp(-t^2 / (1 + sin u)) du`,
 /// `p = P(Z > t)`. Tabulated on 2001 values of rho in [-1, 1] and inverted by
-/// interpolation.
+/// interpolation ([`LevelCut::g_of`]).
 pub(crate) struct LevelCut {
-    rho: Vec<f64>,
     g: Vec<f64>,
 }
 
@@ -70,7 +69,6 @@ impl LevelCut {
         let var = p * (1.0 - p);
         let steps = 64;
         let n = 2001;
-        let mut rho = Vec::with_capacity(n);
         let mut g = Vec::with_capacity(n);
         for i in 0..n {
             let r = -1.0 + 2.0 * i as f64 / (n - 1) as f64;
@@ -82,10 +80,9 @@ impl LevelCut {
                 s += f(k as f64 * h) * if k % 2 == 1 { 4.0 } else { 2.0 };
             }
             let c = s * h / 3.0 / (2.0 * std::f64::consts::PI);
-            rho.push(r);
             g.push(c / var);
         }
-        LevelCut { rho, g }
+        LevelCut { g }
     }
 
     /// The normalised indicator covariance of correlation `rho` (interpolated).
@@ -95,22 +92,6 @@ impl LevelCut {
         let k = (x.floor() as usize).min(n - 2);
         let t = x - k as f64;
         self.g[k] * (1.0 - t) + self.g[k + 1] * t
-    }
-
-    /// The Gaussian correlation whose level cut has normalised covariance `g`
-    /// (clamped to the attainable range).
-    pub(crate) fn rho_of(&self, g: f64) -> f64 {
-        let n = self.g.len();
-        if g <= self.g[0] {
-            return -1.0;
-        }
-        if g >= self.g[n - 1] {
-            return 1.0;
-        }
-        let k = self.g.partition_point(|&v| v < g).clamp(1, n - 1);
-        let (g0, g1) = (self.g[k - 1], self.g[k]);
-        let t = if g1 > g0 { (g - g0) / (g1 - g0) } else { 0.0 };
-        self.rho[k - 1] + t * (self.rho[k] - self.rho[k - 1])
     }
 }
 
@@ -172,13 +153,13 @@ mod tests {
             let l = LevelCut::new(p);
             assert!((l.g[2000] - 1.0).abs() < 1e-4, "g(1) = {}", l.g[2000]);
             assert!(l.g[1000].abs() < 1e-12);
-            assert!((l.rho_of(0.0)).abs() < 1e-3);
+            assert!(l.g_of(0.0).abs() < 1e-3);
             // monotone
             assert!(l.g.windows(2).all(|w| w[1] >= w[0]));
         }
         // p = 0.5: g = (2/pi) asin(rho)
         let l = LevelCut::new(0.5);
-        let r = l.rho_of(0.5);
-        assert!((r - (std::f64::consts::PI / 4.0).sin()).abs() < 1e-3);
+        let g = l.g_of((std::f64::consts::PI / 4.0).sin());
+        assert!((g - 0.5).abs() < 1e-3);
     }
 }

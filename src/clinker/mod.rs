@@ -778,7 +778,7 @@ fn run_split(
                 let err = (1..=r_err)
                     .map(|k| (f[k] - target[k]).abs())
                     .fold(0.0, f64::max);
-                if best.as_ref().is_none_or(|b| err < b.0) {
+                if best.as_ref().map_or(true, |b| err < b.0) {
                     let state: Vec<u8> = candidates.iter().map(|&i| img.voxels[i]).collect();
                     best = Some((err, state, out, xi, alpha));
                 }

@@ -6,10 +6,10 @@
 //! clinker. Each column must lie in [0, 1] and sum to 1 within [`SUM_TOLERANCE`].
 //!
 //! ```text
-//! 0.6865	0.6878
-//! 0.1611	0.1195
-//! 0.0813	0.1107
-//! 0.0711	0.0820
+//! 0.6865  0.6878
+//! 0.1611  0.1195
+//! 0.0813  0.1107
+//! 0.0711  0.0820
 //! ```
 
 use crate::error::{Error, Result};

@@ -1,0 +1,122 @@
+//! `cempack render`: PNG slices and SVG plots of an image.
+
+use super::psd_args::PsdArgs;
+use anyhow::Context;
+use cempack::analysis::correlation::solid_fraction_profile;
+use cempack::io::{atomic, vcctl};
+use cempack::render::{slice, svg};
+use clap::Args;
+use std::path::{Path, PathBuf};
+
+/// Options of `cempack render`.
+#[derive(Debug, Args)]
+pub struct RenderArgs {
+    /// The phase image (.img).
+    pub image: PathBuf,
+    /// A slice to draw, `xy:K`, `xz:K` or `yz:K` (K a voxel index; the plane alone
+    /// means its centre). Repeatable. Default: xy, xz and yz through the centre.
+    #[arg(long, value_name = "PLANE:K")]
+    pub slice: Vec<String>,
+    /// Output folder (created if missing).
+    #[arg(long, short, default_value = ".", value_name = "DIR")]
+    pub out: PathBuf,
+    /// Pixels per voxel edge.
+    #[arg(long, default_value_t = 4)]
+    pub scale: usize,
+    /// Particle image: with a PSD (--psd ...), also plot requested vs achieved PSD.
+    #[arg(long, value_name = "FILE")]
+    pub pimg: Option<PathBuf>,
+    #[command(flatten)]
+    pub psd: PsdArgs,
+}
+
+fn stem(p: &Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| "image".into())
+}
+
+fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
+    atomic::write_file(path, |w| {
+        use std::io::Write;
+        w.write_all(text.as_bytes())?;
+        Ok(())
+    })?;
+    Ok(())
+}
+
+/// Achieved PSD of a particle image: `(volume-equivalent diameter um, volume fraction)`
+/// per particle, summed per 1-voxel diameter class.
+pub fn achieved_psd(pimg: &cempack::ParticleImage) -> Vec<(f64, f64)> {
+    let max = pimg.max_id() as usize;
+    let mut size = vec![0u64; max + 1];
+    for &id in &pimg.ids {
+        if id != 0 {
+            size[id as usize] += 1;
+        }
+    }
+    let res = pimg.lattice.resolution_um;
+    let mut classes: std::collections::BTreeMap<u64, f64> = Default::default();
+    for &v in size.iter().filter(|&&v| v > 0) {
+        let d = (6.0 * v as f64 / std::f64::consts::PI).cbrt() * res;
+        *classes.entry(d.round().max(1.0) as u64).or_default() += v as f64;
+    }
+    classes.into_iter().map(|(d, v)| (d as f64, v)).collect()
+}
+
+pub fn run(a: RenderArgs) -> anyhow::Result<()> {
+    let (_, img) = vcctl::read_img_file(&a.image, None)?;
+    let dims = img.lattice.dims;
+    let slices = if a.slice.is_empty() {
+        slice::Slice::centres(dims)
+    } else {
+        a.slice
+            .iter()
+            .map(|s| slice::Slice::parse(s, dims))
+            .collect::<Result<Vec<_>, _>>()?
+    };
+    if a.scale == 0 || a.scale > 64 {
+        anyhow::bail!("invalid --scale {}: use 1 to 64 pixels per voxel", a.scale);
+    }
+    let pimg = match &a.pimg {
+        Some(p) => {
+            let (_, pi) = vcctl::read_pimg_file(p, None)?;
+            vcctl::check_pair(p, &img.lattice, &pi.lattice)?;
+            Some(pi)
+        }
+        None => None,
+    };
+    let psd = if a.psd.is_empty() {
+        None
+    } else {
+        Some(a.psd.resolve(0.5, 100.0, "cement140", None)?)
+    };
+    if psd.is_some() && pimg.is_none() {
+        anyhow::bail!("a PSD plot needs the particle image: add --pimg FILE");
+    }
+    std::fs::create_dir_all(&a.out).with_context(|| format!("create {}", a.out.display()))?;
+    let name = stem(&a.image);
+    let mut written = Vec::new();
+    for s in &slices {
+        let r = slice::render(&img, *s, a.scale);
+        let p = a.out.join(format!("{name}-{}.png", s.tag()));
+        atomic::write_file(&p, |w| slice::write_png(w, &r))?;
+        written.push(p);
+    }
+    let prof = solid_fraction_profile(&img, 2);
+    let p = a.out.join(format!("{name}-profile-z.svg"));
+    write_text(
+        &p,
+        &svg::profile_plot(&prof, img.lattice.resolution_um, "z"),
+    )?;
+    written.push(p);
+    if let (Some(psd), Some(pi)) = (psd, pimg) {
+        let p = a.out.join(format!("{name}-psd.svg"));
+        write_text(&p, &svg::psd_plot(&psd.points, &achieved_psd(&pi)))?;
+        written.push(p);
+    }
+    for p in written {
+        eprintln!("wrote {}", p.display());
+    }
+    Ok(())
+}
