@@ -5,8 +5,21 @@
 mod spheres;
 
 use cempack::clinker::{distribute_with_particles, ClinkerData};
-use cempack::progress::Silent;
+use cempack::progress::Progress;
+use std::sync::Mutex;
 use std::time::Instant;
+
+/// Records when each split starts.
+struct Clock(Mutex<Vec<(String, Instant)>>);
+
+impl Progress for Clock {
+    fn update(&self, _stage: &str, _done: u64, _total: u64, message: &str) {
+        self.0
+            .lock()
+            .unwrap()
+            .push((message.to_string(), Instant::now()));
+    }
+}
 
 fn main() {
     let args: Vec<String> = std::env::args()
@@ -27,14 +40,30 @@ fn main() {
     let t_build = t0.elapsed().as_secs_f64();
     let data = ClinkerData::builtin("cement140").unwrap();
     let t1 = Instant::now();
-    let rep = distribute_with_particles(&mut img, &pimg, &data, seed, &Silent).unwrap();
+    let clock = Clock(Mutex::new(Vec::new()));
+    // CLINKER_BENCH_UNIFORM=1: no particle image, fines treated like every voxel.
+    let rep = if std::env::var("CLINKER_BENCH_UNIFORM").is_ok() {
+        cempack::clinker::distribute(&mut img, &data, seed, &clock).unwrap()
+    } else {
+        distribute_with_particles(&mut img, &pimg, &data, seed, &clock).unwrap()
+    };
     let t_dist = t1.elapsed().as_secs_f64();
+    let marks = clock.0.into_inner().unwrap();
     println!("box {n}^3, seed {seed}, solid fraction {:.4} (target {solid:.4}), test image built in {t_build:.2} s", img.solid_fraction());
     println!(
         "distribute: {t_dist:.3} s for {} splits, {} clinker voxels ({} fines)",
         rep.splits.len(),
         rep.clinker_voxels,
         rep.fine_voxels
+    );
+    let mut prev = t1;
+    for (name, t) in &marks {
+        print!("{:.3} s before `{name}`; ", (*t - prev).as_secs_f64());
+        prev = *t;
+    }
+    println!(
+        "{:.3} s for the final measurements",
+        (Instant::now() - prev).as_secs_f64() - 0.0
     );
     println!("| phase | target vol | vol | err | target surf | surf | err |");
     println!("|---|---|---|---|---|---|---|");
@@ -51,13 +80,15 @@ fn main() {
         );
     }
     println!();
-    println!("| split | file | field xi um | alpha | swaps | surface met | max err normalised S(r), r<=10um | rms normalised | max err raw S(r), r<=10um |");
-    println!("|---|---|---|---|---|---|---|---|---|");
+    println!("| split | file | passes (kept) | field xi um | alpha | swaps | surface met | max err normalised S(r), r<=10um | rms normalised | max err raw S(r), r<=10um |");
+    println!("|---|---|---|---|---|---|---|---|---|---|");
     for s in &rep.splits {
         println!(
-            "| {} | {} | {:.2} | {:.2} | {} | {} | {:.4} | {:.4} | {:.4} |",
+            "| {} | {} | {} ({}) | {:.2} | {:.2} | {} | {} | {:.4} | {:.4} | {:.4} |",
             s.name,
             s.file,
+            s.passes,
+            s.kept_pass,
             s.field_length_um,
             s.field_exponent,
             s.swaps,
@@ -66,6 +97,27 @@ fn main() {
             s.rms_error,
             s.max_raw_error_10um
         );
+    }
+    if let Ok(dir) = std::env::var("CLINKER_BENCH_OUT") {
+        let dir = std::path::PathBuf::from(dir);
+        std::fs::create_dir_all(&dir).unwrap();
+        let files = cempack::render::write_pictures(&img, &dir, "bench", &[], 4).unwrap();
+        for s in rep.splits.iter().filter(|s| !s.r_um.is_empty()) {
+            let p = dir.join(format!("bench-sr-{}.svg", s.name));
+            let svg = cempack::render::svg::correlation_plot(
+                &s.name,
+                &s.r_um,
+                &s.target_s,
+                &s.measured_s,
+            );
+            cempack::render::write_svg(&p, &svg).unwrap();
+        }
+        let p = dir.join("bench.img");
+        cempack::io::atomic::write_file(&p, |w| {
+            cempack::io::vcctl::write_img(w, &img, Default::default())
+        })
+        .unwrap();
+        println!("pictures: {files:?}");
     }
     for s in &rep.splits {
         println!(

@@ -1,9 +1,10 @@
 //! A 3D complex FFT over a periodic box, in the lattice's memory order (z fastest).
 //!
-//! Built from rustfft's one-dimensional transforms along z, y and x. The **scalar**
-//! planner is used on purpose: its results do not depend on which SIMD instructions
-//! the CPU offers, so thresholds taken on FFT-filtered fields (and so whole images)
-//! are the same on every machine. The transform runs on one thread.
+//! Built from rustfft's one-dimensional transforms along z, then y and x on transposed
+//! copies (the `transpose` crate), so every pass runs on contiguous lines. The
+//! transform runs on one thread, so its result does not depend on the thread count;
+//! rustfft chooses AVX/SSE/NEON code by CPU at run time, so the last bits may differ
+//! between machines with different instruction sets.
 
 use rustfft::num_complex::Complex64;
 use rustfft::{Fft, FftPlanner};
@@ -107,40 +108,21 @@ impl Fft3 {
         // z: contiguous lines.
         let mut scratch = vec![Complex64::default(); plans[2].get_inplace_scratch_len()];
         plans[2].process_with_scratch(data, &mut scratch);
-        // y: gather the nz lines of one x plane into a block, transform, scatter back.
+        // y: transpose each x plane (ny x nz) so that y lines are contiguous.
         let mut block = vec![Complex64::default(); ny * nz];
         let mut scratch = vec![Complex64::default(); plans[1].get_inplace_scratch_len()];
         for x in 0..nx {
             let plane = &mut data[x * ny * nz..(x + 1) * ny * nz];
-            for y in 0..ny {
-                for z in 0..nz {
-                    block[z * ny + y] = plane[y * nz + z];
-                }
-            }
+            transpose::transpose(plane, &mut block, nz, ny);
             plans[1].process_with_scratch(&mut block, &mut scratch);
-            for y in 0..ny {
-                for z in 0..nz {
-                    plane[y * nz + z] = block[z * ny + y];
-                }
-            }
+            transpose::transpose(&block, plane, ny, nz);
         }
-        // x: for each y, gather the (x, z) block.
-        let mut block = vec![Complex64::default(); nx * nz];
+        drop(block);
+        // x: transpose the whole box (nx x ny*nz) so that x lines are contiguous.
+        let mut all = vec![Complex64::default(); nx * ny * nz];
         let mut scratch = vec![Complex64::default(); plans[0].get_inplace_scratch_len()];
-        for y in 0..ny {
-            for x in 0..nx {
-                let base = (x * ny + y) * nz;
-                for z in 0..nz {
-                    block[z * nx + x] = data[base + z];
-                }
-            }
-            plans[0].process_with_scratch(&mut block, &mut scratch);
-            for x in 0..nx {
-                let base = (x * ny + y) * nz;
-                for z in 0..nz {
-                    data[base + z] = block[z * nx + x];
-                }
-            }
-        }
+        transpose::transpose(data, &mut all, ny * nz, nx);
+        plans[0].process_with_scratch(&mut all, &mut scratch);
+        transpose::transpose(&all, data, nx, ny * nz);
     }
 }

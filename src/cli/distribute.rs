@@ -111,11 +111,7 @@ pub fn write_outputs(
                 &s.target_s,
                 &s.measured_s,
             );
-            atomic::write_file(&p, |w| {
-                use std::io::Write;
-                w.write_all(svg.as_bytes())?;
-                Ok(())
-            })?;
+            cempack::render::write_svg(&p, &svg)?;
             written.push(p);
         }
     }

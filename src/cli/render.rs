@@ -2,8 +2,7 @@
 
 use super::psd_args::PsdArgs;
 use anyhow::Context;
-use cempack::analysis::correlation::solid_fraction_profile;
-use cempack::io::{atomic, vcctl};
+use cempack::io::vcctl;
 use cempack::render::{slice, svg};
 use clap::Args;
 use std::path::{Path, PathBuf};
@@ -34,15 +33,6 @@ fn stem(p: &Path) -> String {
     p.file_stem()
         .map(|s| s.to_string_lossy().into_owned())
         .unwrap_or_else(|| "image".into())
-}
-
-fn write_text(path: &Path, text: &str) -> anyhow::Result<()> {
-    atomic::write_file(path, |w| {
-        use std::io::Write;
-        w.write_all(text.as_bytes())?;
-        Ok(())
-    })?;
-    Ok(())
 }
 
 /// Achieved PSD of a particle image: `(volume-equivalent diameter um, volume fraction)`
@@ -96,23 +86,10 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     }
     std::fs::create_dir_all(&a.out).with_context(|| format!("create {}", a.out.display()))?;
     let name = stem(&a.image);
-    let mut written = Vec::new();
-    for s in &slices {
-        let r = slice::render(&img, *s, a.scale);
-        let p = a.out.join(format!("{name}-{}.png", s.tag()));
-        atomic::write_file(&p, |w| slice::write_png(w, &r))?;
-        written.push(p);
-    }
-    let prof = solid_fraction_profile(&img, 2);
-    let p = a.out.join(format!("{name}-profile-z.svg"));
-    write_text(
-        &p,
-        &svg::profile_plot(&prof, img.lattice.resolution_um, "z"),
-    )?;
-    written.push(p);
+    let mut written = cempack::render::write_pictures(&img, &a.out, &name, &slices, a.scale)?;
     if let (Some(psd), Some(pi)) = (psd, pimg) {
         let p = a.out.join(format!("{name}-psd.svg"));
-        write_text(&p, &svg::psd_plot(&psd.points, &achieved_psd(&pi)))?;
+        cempack::render::write_svg(&p, &svg::psd_plot(&psd.points, &achieved_psd(&pi)))?;
         written.push(p);
     }
     for p in written {

@@ -17,24 +17,36 @@
 //!
 //! 1. **Field design.** The file gives `S(r)` of the measured side on a 2D section of
 //!    the whole sample; its normalised form `f(r) = (S(r) - S0^2) / (S0 - S0^2)` is the
-//!    target. With `phi_P` the parent's volume fraction in the box, `p` the target
-//!    fraction of the measured side within the parent and `phi = p phi_P`, a
-//!    measured-side indicator `I_P J` built from an independent stationary indicator
-//!    `J` of fraction `p` has `S(r) = S_P(r) S_J(r)`, where `S_P` is the parent's
-//!    two-point function measured (by FFT) on the image. So `J` must have
-//!    `S_J(r) = (phi^2 + f(r) (phi - phi^2)) / S_P(r)`, i.e. normalised covariance
-//!    `g(r) = (S_J - p^2) / (p - p^2)` (tapered to 0 by a cosine over the last 30 % of
-//!    the usable range: the shorter of the file's range and half the box).
-//! 2. **Gaussian random field.** `J = {Z > t}` for a Gaussian field `Z` whose correlation
-//!    `rho(r)` is the level-cut inverse of `g` at `p`; `Z` is white noise filtered by
-//!    FFT over the periodic box with the square root of the spectrum of `rho` (so no
-//!    31^3 convolution).
+//!    target. With `phi_P` the parent's volume fraction in the box and `p` the target
+//!    fraction of the measured side within the parent, a measured side made as
+//!    `I_P * J` from an indicator `J` of fraction `p` independent of the parent has
+//!    `S(r) = S_P(r) S_J(r)`, where `S_P` is the parent's two-point function, measured
+//!    by FFT on the image itself. `J` is a level cut `{Z > t}` of a Gaussian field `Z`
+//!    with correlation `rho(r) = exp(-(r / xi)^alpha)` (positive definite for
+//!    `0 < alpha <= 2`), whose indicator covariance follows from `rho` by the exact
+//!    level-cut integral. `(xi, alpha)` are fitted by least squares so that the
+//!    predicted normalised `S(r)` matches `f(r)` for 1 <= r <= [`FIT_RANGE_UM`].
+//!    So the target is met *together with* the particle structure the image already
+//!    has, instead of being used as a filter kernel as VCCTL does.
+//! 2. **Gaussian random field.** `Z` is white noise filtered by FFT over the periodic
+//!    box with the square root of the spectrum of `rho` (rustfft; no 31^3 convolution).
 //! 3. **Threshold.** Candidate voxels (the parent's, fines excepted) are ranked by `Z`
 //!    (ties by voxel index) and the top ones become the measured side, as many as make
 //!    the measured side's voxel count (fines included) `round(p * parent voxels)`.
-//! 4. **Surface.** Boundary voxels are swapped by local curvature (see [`swap`]) until
-//!    the measured side's share of the parent's pore faces is within
+//! 4. **Surface.** Boundary voxels are swapped by local curvature (see `swap.rs`)
+//!    until the measured side's share of the parent's pore faces is within
 //!    [`SURFACE_TOLERANCE`] of the `.pfc` ratio.
+//! 5. **Second pass.** The normalised S(r) of the result is measured; if it misses the
+//!    target by more than [`PASS_TOLERANCE`] for r <= [`ERROR_RANGE_UM`], the fit is
+//!    redone against the target corrected by that residual (what fines, swaps and
+//!    binning add) with the same noise, and the better of the two passes is kept.
+//!
+//! **Limits.** The parent structure bounds what any field can reach: with `J`
+//! perfectly smooth the measured side's normalised S(1) is
+//! `(S_P(1) - p phi_P^2) / (phi_P (1 - p phi_P))`. In RSA pastes with one-voxel fines
+//! this is below the SEM value at r = 1 um for the silicates of cement140, so the
+//! normalised error there stays near 0.08 while the raw S(r) is within 0.02 at w/c 0.40
+//! (see `reports/clinker-bench.md`).
 //!
 //! **Fines.** When a particle image is given ([`distribute_with_particles`]), the
 //! voxels of one-voxel particles are set aside first and given clinker phases in the
@@ -43,8 +55,10 @@
 //! no particle image ([`distribute`]) every cement voxel is treated alike.
 //!
 //! Only phase ids change, and only from 1 to 1..=6: pore and every other phase stay.
-//! The result depends on the seed only (one stream per split, the FFT on one thread
-//! with rustfft's scalar planner), not on the thread count.
+//! The result depends on the seed only (one stream per split, the FFT on one thread),
+//! not on the thread count. rustfft picks SIMD code paths by CPU, so two machines
+//! with different instruction sets may round differently and, rarely, threshold one
+//! voxel differently.
 
 mod field;
 mod swap;
@@ -69,6 +83,10 @@ pub const SURFACE_TOLERANCE: f64 = 0.002;
 
 /// Distances up to which the S(r) error is reported as `max_error_10um`.
 pub const ERROR_RANGE_UM: f64 = 10.0;
+
+/// A split's first pass is kept without a second when its normalised S(r) is already
+/// this close to the target for r <= [`ERROR_RANGE_UM`].
+pub const PASS_TOLERANCE: f64 = 0.02;
 
 /// Distances up to which the Gaussian field's correlation is fitted to the target.
 pub const FIT_RANGE_UM: f64 = 20.0;
@@ -370,6 +388,10 @@ pub struct SplitReport {
     pub surface_met: bool,
     /// Voxel pairs swapped to meet it.
     pub swaps: u64,
+    /// Field passes run (1, or 2 when the first missed [`PASS_TOLERANCE`]).
+    pub passes: u32,
+    /// The pass whose result was kept (1 or 2).
+    pub kept_pass: u32,
     /// Correlation length (um) of the fitted Gaussian field, `rho(r) = exp(-(r/xi)^alpha)`.
     pub field_length_um: f64,
     /// Exponent `alpha` of the fitted Gaussian field's correlation.
@@ -671,6 +693,8 @@ fn run_split(
         surface: 0.0,
         surface_met: true,
         swaps: 0,
+        passes: 0,
+        kept_pass: 0,
         field_length_um: 0.0,
         field_exponent: 0.0,
         r_um: vec![],
@@ -757,7 +781,8 @@ fn run_split(
             // residual (fines, swaps and binning the model does not see). Keep the better.
             let mut aim = target.clone();
             let mut best: Option<(f64, Vec<u8>, swap::SwapOutcome, f64, f64)> = None;
-            for _pass in 0..2 {
+            for pass in 1..=2u32 {
+                report.passes = pass;
                 let (xi, alpha) = fit_field(&lc, &sp, &aim, p, r_fit);
                 let z = field::filtered(fft, dims, |d| (-(d / xi).powf(alpha)).exp(), &noise);
                 let mut ord = candidates.clone();
@@ -781,6 +806,10 @@ fn run_split(
                 if best.as_ref().map_or(true, |b| err < b.0) {
                     let state: Vec<u8> = candidates.iter().map(|&i| img.voxels[i]).collect();
                     best = Some((err, state, out, xi, alpha));
+                    report.kept_pass = pass;
+                }
+                if err <= PASS_TOLERANCE {
+                    break;
                 }
                 for k in 1..=r_fit {
                     aim[k] += target[k] - f[k];
