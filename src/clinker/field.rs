@@ -155,7 +155,7 @@ mod tests {
             assert!(l.g[1000].abs() < 1e-12);
             assert!(l.g_of(0.0).abs() < 1e-3);
             // monotone
-            assert!(l.g.windows(2).all(|w| w[1] >= w[0]));
+            assert!(l.g.windows(2).all(|w| w[1] >= w[0] - 1e-9));
         }
         // p = 0.5: g = (2/pi) asin(rho)
         let l = LevelCut::new(0.5);

@@ -73,12 +73,8 @@ fn fmt_tick(v: f64, step: f64) -> String {
     } else {
         (-step.log10().floor()) as usize
     };
-    let s = format!("{v:.dec$}");
-    if s == "-0" {
-        "0".into()
-    } else {
-        s
-    }
+    let v = if v.abs() < step * 1e-6 { 0.0 } else { v };
+    format!("{v:.dec$}")
 }
 
 impl Plot {
