@@ -104,9 +104,19 @@ fn main() {
     let phi_p = sp.fraction();
     let p = rep.splits[0].target_volume;
     let ceiling: Vec<String> = (1..=5)
-        .map(|k| format!("r={k}: {:.3} (target {:.3})", (sp.s[k] - p * phi_p * phi_p) / (phi_p * (1.0 - p * phi_p)), rep.splits[0].target_s[k]))
+        .map(|k| {
+            format!(
+                "r={k}: {:.3} (target {:.3})",
+                (sp.s[k] - p * phi_p * phi_p) / (phi_p * (1.0 - p * phi_p)),
+                rep.splits[0].target_s[k]
+            )
+        })
         .collect();
-    println!("cement (parent) normalised S(1) {:.3}; silicate ceiling for an independent field: {}", sp.normalised()[1], ceiling.join(", "));
+    println!(
+        "cement (parent) normalised S(1) {:.3}; silicate ceiling for an independent field: {}",
+        sp.normalised()[1],
+        ceiling.join(", ")
+    );
     if let Ok(dir) = std::env::var("CLINKER_BENCH_OUT") {
         let dir = std::path::PathBuf::from(dir);
         std::fs::create_dir_all(&dir).unwrap();

@@ -334,3 +334,40 @@ fn cli_distribute_bad_pfc_names_file_and_field_and_writes_nothing() {
     let names: Vec<_> = std::fs::read_dir(&dir).unwrap().collect();
     assert_eq!(names.len(), 1, "only the input is there");
 }
+
+#[test]
+fn distribute_full_size_cement140_at_wc_040() {
+    // The acceptance box: 100^3 at w/c 0.40, cement140 PSD spheres (up to 40 um).
+    let (mut img, pimg) = sphere_paste(100, solid_040(), &cement140_classes(40), 1);
+    let data = ClinkerData::builtin("cement140").unwrap();
+    let rep = distribute_with_particles(&mut img, &pimg, &data, 1, &Silent).unwrap();
+    check_acceptance(&rep, 0.005, 0.02);
+    let sil = &rep.splits[0];
+    // Raw S(r) (what the file holds) within 0.02 for r <= 10 um.
+    assert!(
+        sil.max_raw_error_10um <= 0.02,
+        "raw {}",
+        sil.max_raw_error_10um
+    );
+    // Normalised S(r): within 0.02 from 5 um to 10 um; below 5 um the cement's own
+    // surface (one-voxel fines, digitised spheres) caps what any field can reach
+    // (reports/clinker-bench.md), so only a loose bound there.
+    for (k, &r) in sil.r_um.iter().enumerate() {
+        let e = (sil.measured_s[k] - sil.target_s[k]).abs();
+        if (5.0..=10.0).contains(&r) {
+            assert!(
+                e <= 0.02,
+                "r = {r}: {} vs {}",
+                sil.measured_s[k],
+                sil.target_s[k]
+            );
+        } else if r < 5.0 {
+            assert!(
+                e <= 0.1,
+                "r = {r}: {} vs {}",
+                sil.measured_s[k],
+                sil.target_s[k]
+            );
+        }
+    }
+}
