@@ -766,6 +766,7 @@ fn run_split(
                 .collect();
             let rmax = max_radius(dims);
             let sp = radial_average_with(bins, &autocorrelation(fft, &ind), rmax);
+            drop(ind);
             let p = s.volume.clamp(1e-6, 1.0 - 1e-6);
             let lc = field::LevelCut::new(p);
             let target: Vec<f64> = (0..=rmax).map(|k| c.normalised(k as f64 * res)).collect();

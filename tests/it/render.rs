@@ -171,3 +171,46 @@ fn cli_render_writes_slices_and_plots() {
     assert!(!o.status.success());
     assert!(stderr(&o).contains("outside 0..6"), "{}", stderr(&o));
 }
+
+#[test]
+fn cli_render_psd_plot_from_particle_image() {
+    let dir = scratch("cli_render_psd");
+    let (img, pimg) =
+        crate::spheres::sphere_paste(30, 0.44, &crate::spheres::cement140_classes(12), 1);
+    let ip = dir.join("p.img");
+    let pp = dir.join("p.pimg");
+    cempack::io::atomic::write_file(&ip, |w| {
+        cempack::io::vcctl::write_img(w, &img, Default::default())
+    })
+    .unwrap();
+    cempack::io::atomic::write_file(&pp, |w| {
+        cempack::io::vcctl::write_pimg(w, &pimg, Default::default())
+    })
+    .unwrap();
+    let out = dir.join("pics");
+    let args = [
+        "render",
+        ip.to_str().unwrap(),
+        "--psd",
+        "cement140",
+        "--out",
+        out.to_str().unwrap(),
+    ];
+    let o = cempack(&args);
+    assert!(!o.status.success(), "a PSD plot without --pimg is an error");
+    assert!(stderr(&o).contains("--pimg"));
+    let o = cempack(&[
+        "render",
+        ip.to_str().unwrap(),
+        "--psd",
+        "cement140",
+        "--pimg",
+        pp.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = std::fs::read_to_string(out.join("p-psd.svg")).unwrap();
+    assert_eq!(s.matches("<polyline").count(), 2);
+    assert!(s.contains("requested") && s.contains("achieved"));
+}
