@@ -371,3 +371,29 @@ fn distribute_full_size_cement140_at_wc_040() {
         }
     }
 }
+
+#[test]
+fn alkali_sulfate_splits_and_c4f_alternative() {
+    let data = ClinkerData::from_files(&fixture("cement152.pfc"), &fixture("alkali/c152")).unwrap();
+    let (mut img, pimg) = sphere_paste(40, solid_040(), &cement140_classes(16), 8);
+    let before = img.clone();
+    let rep = distribute_with_particles(&mut img, &pimg, &data, 2, &Silent).unwrap();
+    let names: Vec<&str> = rep.splits.iter().map(|s| s.name.as_str()).collect();
+    assert_eq!(names, ["silicates", "c3s", "aluminates", "k2so4", "c3a"]);
+    let files: Vec<&str> = rep.splits.iter().map(|s| s.file.as_str()).collect();
+    assert_eq!(files, ["sil", "c3s", "alu", "k2o", "c4f"]);
+    // .c4f measures C4AF: the c3a split's measured side is C4AF.
+    assert_eq!(rep.splits[4].measured, ["C4AF"]);
+    assert_eq!(rep.phases.len(), 6);
+    check_acceptance(&rep, 0.001, 0.02);
+    let counts = img.counts();
+    assert!(
+        counts[5] > 0 && counts[6] > 0,
+        "both alkali sulfates placed"
+    );
+    for i in 0..img.voxels.len() {
+        if before.voxels[i] != 1 {
+            assert_eq!(img.voxels[i], before.voxels[i]);
+        }
+    }
+}
