@@ -64,7 +64,7 @@ mod field;
 mod swap;
 
 use crate::analysis::correlation::{
-    autocorrelation, max_radius, radial_average_with, radial_bins, two_point,
+    autocorrelation, max_radius, radial_average_with, radial_bins, two_point, TwoPoint,
 };
 use crate::analysis::fft::Fft3;
 use crate::analysis::surface::{phase_faces, pore_faces};
@@ -574,7 +574,14 @@ fn run(
         };
         let res = img.lattice.resolution_um;
         let r_max = ((c.max_r_um() / res).floor() as usize).min(max_radius(dims));
-        let t = two_point(img, s.measured, r_max);
+        let t = if rep.measured_raw_s.len() > r_max {
+            TwoPoint {
+                r_um: (0..=r_max).map(|k| k as f64 * res).collect(),
+                s: rep.measured_raw_s[..=r_max].to_vec(),
+            }
+        } else {
+            two_point(img, s.measured, r_max)
+        };
         let meas = t.normalised();
         let target: Vec<f64> = t.r_um.iter().map(|&r| c.normalised(r)).collect();
         let mut max10: f64 = 0.0;
@@ -778,10 +785,16 @@ fn run_split(
             let mut rng = crate::rng::stream(seed, &format!("clinker/{}", s.name));
             let noise = field::noise_spectrum(fft, &mut rng);
             let r_err = ((ERROR_RANGE_UM / res) as usize).min(rmax);
+            // Later splits only subdivide this split's sides, so the kept pass's S(r) of
+            // the measured side is final: it goes to the report as is.
+            let r_cmp = ((c.max_r_um() / res).floor() as usize)
+                .min(rmax)
+                .max(r_fit)
+                .max(r_err);
             // Pass 1 fits the model; pass 2 refits to the target corrected by pass 1's
             // residual (fines, swaps and binning the model does not see). Keep the better.
             let mut aim = target.clone();
-            let mut best: Option<(f64, Vec<u8>, swap::SwapOutcome, f64, f64)> = None;
+            let mut best: Option<(f64, Vec<u8>, swap::SwapOutcome, f64, f64, Vec<f64>)> = None;
             for pass in 1..=2u32 {
                 report.passes = pass;
                 let (xi, alpha) = fit_field(&lc, &sp, &aim, p, r_fit);
@@ -795,7 +808,7 @@ fn run_split(
                     .iter()
                     .map(|&v| if measured[v as usize] { 1.0 } else { 0.0 })
                     .collect();
-                let sm = radial_average_with(bins, &autocorrelation(fft, &m_ind), r_fit.max(r_err));
+                let sm = radial_average_with(bins, &autocorrelation(fft, &m_ind), r_cmp);
                 let phi = sm[0];
                 let f: Vec<f64> = sm
                     .iter()
@@ -806,7 +819,7 @@ fn run_split(
                     .fold(0.0, f64::max);
                 if best.as_ref().map_or(true, |b| err < b.0) {
                     let state: Vec<u8> = candidates.iter().map(|&i| img.voxels[i]).collect();
-                    best = Some((err, state, out, xi, alpha));
+                    best = Some((err, state, out, xi, alpha, sm.clone()));
                     report.kept_pass = pass;
                 }
                 if err <= PASS_TOLERANCE {
@@ -816,7 +829,8 @@ fn run_split(
                     aim[k] += target[k] - f[k];
                 }
             }
-            let (_, state, out, xi, alpha) = best.expect("two passes ran");
+            let (_, state, out, xi, alpha, sm) = best.expect("two passes ran");
+            report.measured_raw_s = sm;
             for (&i, &v) in candidates.iter().zip(&state) {
                 img.voxels[i] = v;
             }
