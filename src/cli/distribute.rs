@@ -1,4 +1,5 @@
-//! `cempack distribute`: clinker phases for an existing image.
+//! `cempack distribute`: clinker phases for an existing image. The JSON summary is
+//! specified in `formats/clinker-summary.md`.
 
 use super::progress::Bar;
 use anyhow::Context;

@@ -1,4 +1,5 @@
-//! Slices of a phase image as RGB rasters with a legend strip, and PNG files.
+//! Slices of a phase image as RGB rasters with a legend strip, and PNG files (spec:
+//! `formats/colours.md`).
 //!
 //! A slice `xy:K` is the plane z = K drawn with x to the right and y **upward**; `xz:K`
 //! is y = K with x to the right and z upward; `yz:K` is x = K with y to the right and

@@ -1,4 +1,4 @@
-//! Line plots as plain SVG text.
+//! Line plots as plain SVG text (spec: `formats/plots.md`).
 //!
 //! Written directly (no plotting crate, no font files): a 640x400 canvas, a framed plot
 //! area, 5 to 6 ticks per axis at "nice" values, a linear or log10 x axis, one
