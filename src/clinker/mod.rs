@@ -794,7 +794,7 @@ fn run_split(
             // Pass 1 fits the model; pass 2 refits to the target corrected by pass 1's
             // residual (fines, swaps and binning the model does not see). Keep the better.
             let mut aim = target.clone();
-            let mut best: Option<(f64, Vec<u8>, swap::SwapOutcome, f64, f64, Vec<f64>)> = None;
+            let mut best: Option<Pass> = None;
             for pass in 1..=2u32 {
                 report.passes = pass;
                 let (xi, alpha) = fit_field(&lc, &sp, &aim, p, r_fit);
@@ -817,9 +817,16 @@ fn run_split(
                 let err = (1..=r_err)
                     .map(|k| (f[k] - target[k]).abs())
                     .fold(0.0, f64::max);
-                if best.as_ref().map_or(true, |b| err < b.0) {
+                if best.as_ref().map_or(true, |b| err < b.error) {
                     let state: Vec<u8> = candidates.iter().map(|&i| img.voxels[i]).collect();
-                    best = Some((err, state, out, xi, alpha, sm.clone()));
+                    best = Some(Pass {
+                        error: err,
+                        state,
+                        outcome: out,
+                        xi,
+                        alpha,
+                        s: sm.clone(),
+                    });
                     report.kept_pass = pass;
                 }
                 if err <= PASS_TOLERANCE {
@@ -829,7 +836,14 @@ fn run_split(
                     aim[k] += target[k] - f[k];
                 }
             }
-            let (_, state, out, xi, alpha, sm) = best.expect("two passes ran");
+            let Pass {
+                state,
+                outcome: out,
+                xi,
+                alpha,
+                s: sm,
+                ..
+            } = best.expect("two passes ran");
             report.measured_raw_s = sm;
             for (&i, &v) in candidates.iter().zip(&state) {
                 img.voxels[i] = v;
@@ -846,6 +860,17 @@ fn run_split(
     report.surface_met = outcome.met;
     report.swaps = outcome.swaps as u64;
     Ok(report)
+}
+
+/// One field pass of a split: its S(r) error, the candidates' phases, the swap outcome,
+/// the fitted field and the measured side's radial S(r).
+struct Pass {
+    error: f64,
+    state: Vec<u8>,
+    outcome: swap::SwapOutcome,
+    xi: f64,
+    alpha: f64,
+    s: Vec<f64>,
 }
 
 /// Predicted normalised S(r) of the measured side for a field `exp(-(r/xi)^alpha)`.
