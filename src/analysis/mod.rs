@@ -1,6 +1,16 @@
-//! Analyses that work on any image, ours or VCCTL's: porosity profiles and the
-//! wall-effect thickness, the paper's REV analysis (Eq. 9), coordination numbers.
+//! Analyses that work on any image, ours or VCCTL's.
+//!
+//! - [`profile`]: porosity profiles and the wall-effect (ITZ) thickness;
+//! - [`rev`]: the paper's REV analysis (Eq. 9);
+//! - [`coordination`]: coordination numbers by the paper's Moore rule and face contacts;
+//! - [`fft`]: a 3D FFT over the periodic box (rustfft, scalar planner);
+//! - [`correlation`]: two-point correlation S(r) of any set of phases, radially
+//!   averaged, and the solid fraction along an axis;
+//! - [`surface`]: voxel faces shared with pore, per phase, and surface-area fractions.
 
 pub mod coordination;
+pub mod correlation;
+pub mod fft;
 pub mod profile;
 pub mod rev;
+pub mod surface;

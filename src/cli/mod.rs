@@ -6,9 +6,11 @@ mod analyze;
 mod batch;
 mod config_file;
 mod convert;
+mod distribute;
 mod generate;
 pub mod progress;
 pub mod psd_args;
+mod render;
 
 /// cempack: initial microstructures of fresh cement paste for VCCTL/CEMHYD3D,
 /// THAMES and lattice-Boltzmann codes.
@@ -29,6 +31,11 @@ enum Command {
     Analyze(analyze::AnalyzeArgs),
     /// Export an image for ParaView, Fiji, ITK, NumPy or LBM codes (.vti .vtk .raw/.mhd .npy .tif), or a particle list as .vtp.
     Convert(Box<convert::ConvertArgs>),
+    /// Distribute clinker phases (C3S, C2S, C3A, C4AF, alkali sulfates) over the cement
+    /// of an image from measured phase fractions and correlation functions.
+    Distribute(distribute::DistributeArgs),
+    /// Draw PNG slices (xy, xz, yz) with a phase legend and SVG plots of an image.
+    Render(render::RenderArgs),
 }
 
 /// Run the parsed command.
@@ -38,5 +45,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Analyze(a) => analyze::run(a),
         Command::Batch(a) => batch::run(a),
         Command::Convert(a) => convert::run(*a),
+        Command::Distribute(a) => distribute::run(a),
+        Command::Render(a) => render::run(a),
     }
 }

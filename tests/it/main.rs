@@ -2,8 +2,11 @@
 
 mod analysis;
 mod batch;
+mod clinker;
 mod common;
 mod export;
 mod generate;
 mod psd;
+mod render;
+mod spheres;
 mod vcctl;
