@@ -354,6 +354,7 @@ pub fn summarize(
         psd,
         shortfalls: g.placement.shortfalls.clone(),
         warnings,
+        clinker: None,
         outputs,
         wall_seconds,
     }

@@ -92,6 +92,10 @@ pub struct Summary {
     pub shortfalls: Vec<Shortfall>,
     /// Things the user should know.
     pub warnings: Vec<String>,
+    /// The clinker distribution (with `--clinker`): target vs achieved volume and
+    /// surface fractions and S(r) errors per phase and split (formats/clinker-summary.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub clinker: Option<serde_json::Value>,
     /// Files written.
     pub outputs: Vec<String>,
     /// Wall-clock seconds of the run.

@@ -48,7 +48,17 @@ pub struct AnalyzeArgs {
     /// Treat z as walled (a packed bed) instead of periodic for --coordination.
     #[arg(long)]
     pub walled_z: bool,
-    /// Also write profile.csv, rev.csv, coordination.csv into this folder.
+    /// Two-point correlation S(r) of this set of phases (names or ids, comma separated,
+    /// e.g. `1,2` for the silicates), by FFT over the periodic box.
+    #[arg(long, value_name = "PHASES")]
+    pub two_point: Option<String>,
+    /// Largest distance (voxels) of --two-point.
+    #[arg(long, default_value_t = 30)]
+    pub r_max: usize,
+    /// Surface-area fraction of each solid phase (voxel faces shared with pore).
+    #[arg(long)]
+    pub surface: bool,
+    /// Also write profile.csv, rev.csv, coordination.csv, two-point.csv into this folder.
     #[arg(long, value_name = "DIR")]
     pub csv: Option<PathBuf>,
 }
@@ -95,6 +105,25 @@ struct Report {
     rev: Option<cempack::analysis::rev::Rev>,
     #[serde(skip_serializing_if = "Option::is_none")]
     coordination: Option<cempack::analysis::coordination::Coordination>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    two_point: Option<TwoPointReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    surface_fractions: Option<Vec<SurfaceRow>>,
+}
+
+#[derive(serde::Serialize)]
+struct TwoPointReport {
+    phases: Vec<u8>,
+    r_um: Vec<f64>,
+    s: Vec<f64>,
+    normalised: Vec<f64>,
+}
+
+#[derive(serde::Serialize)]
+struct SurfaceRow {
+    id: u8,
+    name: String,
+    surface_fraction: f64,
 }
 
 pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
@@ -134,6 +163,8 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
         wall_effect: None,
         rev: None,
         coordination: None,
+        two_point: None,
+        surface_fractions: None,
     };
     let mut pimg_loaded = None;
     if let Some(pp) = &a.pimg {
@@ -241,6 +272,40 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
         }
         report.coordination = Some(coordination::coordination(&p, a.min_voxels));
     }
+    if let Some(list) = &a.two_point {
+        let mut ids = Vec::new();
+        for t in list.split(',') {
+            let p = cempack::phase::by_name(t.trim()).ok_or_else(|| {
+                anyhow::anyhow!("invalid --two-point `{list}`: `{t}` is not a phase name or id")
+            })?;
+            ids.push(p.id);
+        }
+        let tp = cempack::analysis::correlation::two_point(&img, &ids, a.r_max);
+        report.two_point = Some(TwoPointReport {
+            normalised: tp.normalised(),
+            phases: ids,
+            r_um: tp.r_um.clone(),
+            s: tp.s.clone(),
+        });
+    }
+    if a.surface {
+        let solid: Vec<u8> = report
+            .phases
+            .iter()
+            .map(|p| p.id)
+            .filter(|&id| id != 0)
+            .collect();
+        report.surface_fractions = Some(
+            cempack::analysis::surface::surface_fractions(&img, &solid)
+                .into_iter()
+                .map(|(id, f)| SurfaceRow {
+                    id,
+                    name: cempack::phase::name(id),
+                    surface_fraction: f,
+                })
+                .collect(),
+        );
+    }
     if let Some(dir) = &a.csv {
         write_csvs(dir, &report)?;
     }
@@ -272,6 +337,15 @@ fn write_csvs(dir: &std::path::Path, r: &Report) -> anyhow::Result<()> {
             for row in &rev.rows {
                 let ps: Vec<String> = row.porosities.iter().map(|p| p.to_string()).collect();
                 writeln!(w, "{},{},{},{}", row.size, row.mean, row.chi2, ps.join(","))?;
+            }
+            Ok(())
+        })?;
+    }
+    if let Some(t) = &r.two_point {
+        cempack::io::atomic::write_file(&dir.join("two-point.csv"), |w| {
+            writeln!(w, "r_um,s,normalised")?;
+            for i in 0..t.s.len() {
+                writeln!(w, "{},{},{}", t.r_um[i], t.s[i], t.normalised[i])?;
             }
             Ok(())
         })?;
@@ -359,6 +433,28 @@ fn print_text(report: &Report) {
         match r.rev_size {
             Some(l) => println!("    REV size {l} voxels"),
             None => println!("    no size meets the criterion"),
+        }
+    }
+    if let Some(t) = &report.two_point {
+        println!(
+            "  two-point correlation of phases {:?}: S(0) = {:.4}",
+            t.phases,
+            t.s.first().copied().unwrap_or(0.0)
+        );
+        for i in (0..t.s.len()).step_by(5) {
+            println!(
+                "    r = {:>5.1} um: S {:.4}, normalised {:.4}",
+                t.r_um[i], t.s[i], t.normalised[i]
+            );
+        }
+    }
+    if let Some(rows) = &report.surface_fractions {
+        println!("  surface-area fractions (faces shared with pore):");
+        for r in rows {
+            println!(
+                "    phase {:>2} {:<10} {:.4}",
+                r.id, r.name, r.surface_fraction
+            );
         }
     }
     if let Some(c) = &report.coordination {

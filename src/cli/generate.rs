@@ -106,6 +106,20 @@ pub struct GenerateArgs {
     /// (names or ids, comma separated; `all` = every non-pore phase).
     #[arg(long, value_name = "PHASES")]
     pub export_solid: Option<String>,
+    /// Distribute the clinker phases (C3S, C2S, C3A, C4AF, alkali sulfates) over the
+    /// cement with the built-in data of this cement (cement140).
+    #[arg(long, value_name = "NAME", conflicts_with_all = ["pfc", "correlation"])]
+    pub clinker: Option<String>,
+    /// Clinker phase fractions (.pfc) for the distribution, with --correlation.
+    #[arg(long, value_name = "FILE", requires = "correlation")]
+    pub pfc: Option<PathBuf>,
+    /// Root of the correlation files (ROOT.sil, ROOT.c3s, ROOT.c3a|.c4f ...), with --pfc.
+    #[arg(long, value_name = "ROOT", requires = "pfc")]
+    pub correlation: Option<PathBuf>,
+    /// Also write PNG slices (xy, xz, yz through the centre) and the solid-fraction
+    /// profile (SVG) beside the image.
+    #[arg(long)]
+    pub render: bool,
     /// Master seed (recorded in the summary).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
@@ -398,8 +412,27 @@ pub fn execute(
     for &f in &formats {
         cempack::export::check_output_with(f, &export_path(f), a.force, &export_opts)?;
     }
+    let clinker = if a.clinker.is_some() || a.pfc.is_some() {
+        Some(super::distribute::clinker_data(
+            a.clinker.as_deref(),
+            a.pfc.as_deref(),
+            a.correlation.as_deref(),
+        )?)
+    } else {
+        None
+    };
     out.check()?;
-    let g = generate::run(&job, progress)?;
+    let mut g = generate::run(&job, progress)?;
+    let clinker_report = match &clinker {
+        Some(data) => Some(cempack::clinker::distribute_with_particles(
+            &mut g.placement.phases,
+            &g.placement.particles_image,
+            data,
+            cempack::rng::derive_seed(job.seed, "clinker"),
+            progress,
+        )?),
+        None => None,
+    };
     generate::write_images(&g, &out, a.threads)?;
     let mut exported = Vec::new();
     for &f in &formats {
@@ -421,6 +454,15 @@ pub fn execute(
         };
         exported.extend(files);
     }
+    if a.render {
+        exported.extend(cempack::render::write_pictures(
+            &g.placement.phases,
+            &out.dir,
+            &out.name,
+            &[],
+            4,
+        )?);
+    }
     let shown = OutputSpec {
         dir: record_dir
             .map(Path::to_path_buf)
@@ -441,7 +483,8 @@ pub fn execute(
     if let (Some(m), Some(d)) = (config.as_object_mut(), record_dir) {
         m.insert("out".into(), d.display().to_string().into());
     }
-    let summary = generate::summarize(&g, config, paths, start.elapsed().as_secs_f64());
+    let mut summary = generate::summarize(&g, config, paths, start.elapsed().as_secs_f64());
+    summary.clinker = clinker_report.map(|r| serde_json::to_value(r).unwrap_or_default());
     generate::write_summary(&out.paths()[3], &summary)?;
     Ok(summary)
 }

@@ -730,3 +730,81 @@ fn exports_are_written_beside_the_image() {
     let e = run_err("gen-export-bad", &["--export", "vti,bogus"]);
     assert!(e.contains("unknown export format `bogus`"), "{e}");
 }
+
+#[test]
+fn clinker_phases_and_pictures_from_generate() {
+    let plain = scratch("gen-plain");
+    let dir = scratch("gen-clinker");
+    let common = [
+        "--size",
+        "50",
+        "--max-diameter-um",
+        "40",
+        "--seed",
+        "4",
+        "--quiet",
+    ];
+    let mut a = vec!["generate", "--out", plain.to_str().unwrap()];
+    a.extend(common);
+    run_ok(&a);
+    let mut b = vec![
+        "generate",
+        "--out",
+        dir.to_str().unwrap(),
+        "--clinker",
+        "cement140",
+        "--render",
+    ];
+    b.extend(common);
+    run_ok(&b);
+    let (_, p) = vcctl::read_img_file(&plain.join("microstructure.img"), None).unwrap();
+    let (_, c) = vcctl::read_img_file(&dir.join("microstructure.img"), None).unwrap();
+    let (_, pimg) = vcctl::read_pimg_file(&dir.join("microstructure.pimg"), None).unwrap();
+    // The pore is untouched and every clinker voxel still belongs to a particle.
+    for i in 0..c.voxels.len() {
+        assert_eq!(p.voxels[i] == 0, c.voxels[i] == 0);
+        if c.voxels[i] != 0 {
+            assert!((1..=4).contains(&c.voxels[i]));
+            assert_ne!(pimg.ids[i], 0);
+        }
+    }
+    // Volume fractions of the clinker as in cement140.pfc.
+    let counts = c.counts();
+    let clinker: u64 = (1..=4).map(|k| counts[k]).sum();
+    for (k, target) in [(1, 0.6865), (2, 0.1611), (3, 0.0813), (4, 0.0711)] {
+        let f = counts[k] as f64 / clinker as f64;
+        assert!((f - target).abs() < 0.005, "phase {k}: {f} vs {target}");
+    }
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("microstructure.json")).unwrap()).unwrap();
+    assert_eq!(s["clinker"]["cement"], "cement140");
+    for f in [
+        "microstructure-xy-25.png",
+        "microstructure-xz-25.png",
+        "microstructure-yz-25.png",
+        "microstructure-profile-z.svg",
+    ] {
+        assert!(dir.join(f).exists(), "{f}");
+    }
+    // analyze measures the same surface fractions the summary reports.
+    let img = dir.join("microstructure.img");
+    let o = cempack(&[
+        "analyze",
+        img.to_str().unwrap(),
+        "--surface",
+        "--two-point",
+        "1,2",
+        "--json",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let r: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let surf = r["surface_fractions"].as_array().unwrap();
+    for (row, target) in surf.iter().zip([0.6878, 0.1195, 0.1107, 0.0820]) {
+        assert!(
+            (row["surface_fraction"].as_f64().unwrap() - target).abs() < 0.02,
+            "{row}"
+        );
+    }
+    let s0 = r["two_point"]["s"][0].as_f64().unwrap();
+    assert!((s0 - (counts[1] + counts[2]) as f64 / c.voxels.len() as f64).abs() < 1e-9);
+}
