@@ -6,10 +6,12 @@ mod analyze;
 mod batch;
 mod config_file;
 mod convert;
+mod distribute;
 mod generate;
 mod pack;
 pub mod progress;
 pub mod psd_args;
+mod render;
 
 /// cempack: initial microstructures of fresh cement paste for VCCTL/CEMHYD3D,
 /// THAMES and lattice-Boltzmann codes.
@@ -32,6 +34,11 @@ enum Command {
     Convert(Box<convert::ConvertArgs>),
     /// Pack grains with the paper's discrete engine (RSA cloud, pseudo-contact mechanics, cof).
     Pack(Box<pack::PackArgs>),
+    /// Distribute clinker phases (C3S, C2S, C3A, C4AF, alkali sulfates) over the cement
+    /// of an image from measured phase fractions and correlation functions.
+    Distribute(distribute::DistributeArgs),
+    /// Draw PNG slices (xy, xz, yz) with a phase legend and SVG plots of an image.
+    Render(render::RenderArgs),
 }
 
 /// Run the parsed command.
@@ -42,5 +49,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Batch(a) => batch::run(a),
         Command::Convert(a) => convert::run(*a),
         Command::Pack(a) => pack::run(*a),
+        Command::Distribute(a) => distribute::run(a),
+        Command::Render(a) => render::run(a),
     }
 }

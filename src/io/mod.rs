@@ -2,9 +2,11 @@
 //! format; the full specification is in `formats/<name>.md`.
 
 pub mod atomic;
+pub mod correlation;
 pub mod legacy_vtk;
 pub mod npy;
 pub mod particles;
+pub mod pfc;
 pub mod psd_table;
 pub mod raw_mhd;
 pub mod tiff;

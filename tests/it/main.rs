@@ -2,9 +2,12 @@
 
 mod analysis;
 mod batch;
+mod clinker;
 mod common;
 mod export;
 mod generate;
 mod pack;
 mod psd;
+mod render;
+mod spheres;
 mod vcctl;
