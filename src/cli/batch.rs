@@ -58,6 +58,36 @@ struct Reparse {
     args: GenerateArgs,
 }
 
+#[derive(Parser)]
+#[command(name = "pack")]
+struct ReparsePack {
+    #[command(flatten)]
+    args: super::pack::PackArgs,
+}
+
+/// Which command the jobs of a plan run.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum JobCommand {
+    Generate,
+    Pack,
+}
+
+impl JobCommand {
+    fn name(self) -> &'static str {
+        match self {
+            JobCommand::Generate => "generate",
+            JobCommand::Pack => "pack",
+        }
+    }
+
+    fn known_flags(self) -> Vec<String> {
+        match self {
+            JobCommand::Generate => super::config_file::long_flags(&Reparse::command()),
+            JobCommand::Pack => super::config_file::long_flags(&ReparsePack::command()),
+        }
+    }
+}
+
 /// Keys a plan may not set in [generate] or [sweep]: the batch owns them.
 const RESERVED: &[&str] = &[
     "out",
@@ -84,6 +114,7 @@ struct PlannedJob {
 
 /// A parsed plan.
 struct Plan {
+    command: JobCommand,
     path: PathBuf,
     dir: PathBuf,
     seed: u64,
@@ -101,10 +132,10 @@ struct JobRecord {
     params: BTreeMap<String, Vec<String>>,
     cempack_version: String,
     command: String,
-    solid_fraction: f64,
-    porosity: f64,
-    wc_ratio: f64,
-    cof: Option<f64>,
+    solid_fraction: Option<f64>,
+    porosity: Option<f64>,
+    wc_ratio: Option<f64>,
+    cof_used: Option<f64>,
     packing_fraction: Option<f64>,
     coordination: Option<f64>,
     particles: usize,
@@ -125,7 +156,7 @@ struct ManifestRow {
     solid_fraction: Option<f64>,
     porosity: Option<f64>,
     wc_ratio: Option<f64>,
-    cof: Option<f64>,
+    cof_used: Option<f64>,
     packing_fraction: Option<f64>,
     coordination: Option<f64>,
     particles: Option<usize>,
@@ -254,7 +285,15 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
         anyhow::anyhow!("{p}:{line}: {}", e.message())
     })?;
     let dir = path.parent().map(Path::to_path_buf).unwrap_or_default();
-    let known = super::config_file::long_flags(&Reparse::command());
+    let command = if table.contains_key("pack") {
+        JobCommand::Pack
+    } else {
+        JobCommand::Generate
+    };
+    if table.contains_key("pack") && table.contains_key("generate") {
+        bail!("{p}: a plan has either a [generate] or a [pack] table, not both");
+    }
+    let known = command.known_flags();
     let mut seed = 1u64;
     let mut replicates = 1u32;
     let mut base: BTreeMap<String, Vec<String>> = BTreeMap::new();
@@ -267,7 +306,7 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
             bail!("{p}:{line}: {key}: set by the batch itself and not allowed in [{section}] (the master seed is the top-level `seed`; threads come from --threads-per-job)");
         }
         if !known.contains(&flag) {
-            bail!("{p}:{line}: {key}: unknown key in [{section}]; the keys are the flags of `cempack generate` without dashes");
+            bail!("{p}:{line}: {key}: unknown key in [{section}]; the keys are the flags of `cempack {}` without dashes", command.name());
         }
         Ok(flag)
     };
@@ -286,15 +325,15 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
                     .filter(|v| (1..=1_000_000).contains(v))
                     .with_context(|| format!("{p}:{line}: replicates: must be a positive integer"))? as u32
             }
-            "generate" => {
-                let t = value.as_table().with_context(|| format!("{p}:{line}: generate: must be a table [generate]"))?;
+            "generate" | "pack" => {
+                let sec = key.as_str();
+                let t = value.as_table().with_context(|| format!("{p}:{line}: {sec}: must be a table [{sec}]"))?;
                 for (k, v) in t {
-                    let flag = check_key("generate", k)?;
-                    let vs = values(v).with_context(|| format!("{p}:{}: {k}: expected a string, number, boolean or array of them", line_of(&text, Some("generate"), k)))?;
+                    let flag = check_key(sec, k)?;
+                    let vs = values(v).with_context(|| format!("{p}:{}: {k}: expected a string, number, boolean or array of them", line_of(&text, Some(sec), k)))?;
                     base.insert(flag, vs);
                 }
             }
-            "pack" => bail!("{p}:{line}: pack: [pack] plans need the packing engine's `cempack pack` command, which this version does not have; use [generate]"),
             "sweep" => {
                 let t = value.as_table().with_context(|| format!("{p}:{line}: sweep: must be a table [sweep]"))?;
                 for (k, v) in t {
@@ -317,7 +356,7 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
                 let csv = dir.join(f);
                 csv_rows = Some(read_jobs_csv(&csv, &known)?);
             }
-            other => bail!("{p}:{line}: {other}: unknown key; a plan has seed, replicates, jobs, [generate] and [sweep]"),
+            other => bail!("{p}:{line}: {other}: unknown key; a plan has seed, replicates, jobs, [generate] or [pack], and [sweep]"),
         }
     }
     if csv_rows.is_some() && !sweep.is_empty() {
@@ -396,8 +435,32 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
         }
     }
     // Every job must parse and resolve: bad values are plan errors naming the key.
+    let section = command.name();
     for job in &jobs {
-        let argv = job_argv(&job.params);
+        let mut argv = job_argv(&job.params);
+        if command == JobCommand::Pack {
+            argv[0] = "pack".into();
+            argv.push("--out=.".into());
+            if let Err(e) = ReparsePack::try_parse_from(&argv) {
+                let msg = e.to_string();
+                let key = msg
+                    .split("'--")
+                    .nth(1)
+                    .and_then(|r| r.split([' ', '\'', '=']).next())
+                    .unwrap_or("")
+                    .to_string();
+                let line =
+                    line_of(&text, Some("sweep"), &key).max(line_of(&text, Some(section), &key));
+                bail!(
+                    "{p}:{line}: {key}: {}",
+                    msg.lines()
+                        .next()
+                        .unwrap_or("")
+                        .trim_start_matches("error: ")
+                );
+            }
+            continue;
+        }
         let parsed = Reparse::try_parse_from(&argv).map_err(|e| {
             let msg = e.to_string();
             let key = msg
@@ -446,6 +509,7 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
         bail!("{p}: the plan has no jobs");
     }
     Ok(Plan {
+        command,
         path: path.to_path_buf(),
         dir,
         seed,
@@ -542,54 +606,75 @@ fn run_job(
         let start = Instant::now();
         let mut argv = job_argv(&job.params);
         argv.extend([
-            "--seed".into(),
-            job.seed.to_string(),
-            "--out".into(),
-            tmp.display().to_string(),
-            "--threads".into(),
-            threads.to_string(),
+            format!("--seed={}", job.seed),
+            format!("--out={}", tmp.display()),
+            format!("--threads={threads}"),
             "--quiet".into(),
-            "--force".into(),
         ]);
-        if let Some(m) = max_memory {
-            argv.extend(["--max-memory".into(), m.to_string()]);
-        }
-        let a = Reparse::try_parse_from(&argv)?.args;
-        let summary = gen::execute(
-            &a,
-            Some(&plan.dir),
-            &cempack::progress::Silent,
-            Some(&final_dir),
-        )?;
-        let mut sha256 = BTreeMap::new();
-        let mut outputs = Vec::new();
-        for p in &summary.outputs {
-            let name = Path::new(p)
-                .file_name()
-                .map(|f| f.to_string_lossy().into_owned())
-                .unwrap_or_default();
-            sha256.insert(name.clone(), sha256_file(&tmp.join(&name))?);
-            outputs.push(format!("{}/{}", job.id, name));
-        }
-        let record = JobRecord {
+        let mut record = JobRecord {
             id: job.id.clone(),
             index: job.index,
             replicate: job.replicate,
             seed: job.seed,
             params: job.params.clone(),
             cempack_version: cempack::VERSION.into(),
-            command: "generate".into(),
-            solid_fraction: summary.solid_fraction,
-            porosity: summary.porosity,
-            wc_ratio: summary.wc_ratio,
-            cof: None,
+            command: plan.command.name().into(),
+            solid_fraction: None,
+            porosity: None,
+            wc_ratio: None,
+            cof_used: None,
             packing_fraction: None,
             coordination: None,
-            particles: summary.particles,
-            seconds: start.elapsed().as_secs_f64(),
-            outputs,
-            sha256,
+            particles: 0,
+            seconds: 0.0,
+            outputs: vec![],
+            sha256: BTreeMap::new(),
         };
+        match plan.command {
+            JobCommand::Generate => {
+                argv.push("--force".into());
+                if let Some(m) = max_memory {
+                    argv.push(format!("--max-memory={m}"));
+                }
+                let a = Reparse::try_parse_from(&argv)?.args;
+                let summary = gen::execute(
+                    &a,
+                    Some(&plan.dir),
+                    &cempack::progress::Silent,
+                    Some(&final_dir),
+                )?;
+                record.solid_fraction = Some(summary.solid_fraction);
+                record.porosity = Some(summary.porosity);
+                record.wc_ratio = Some(summary.wc_ratio);
+                record.particles = summary.particles;
+            }
+            JobCommand::Pack => {
+                argv[0] = "pack".into();
+                let a = ReparsePack::try_parse_from(&argv)?.args;
+                super::pack::run(a)?;
+                let bed: serde_json::Value =
+                    serde_json::from_str(&std::fs::read_to_string(tmp.join("bed.json"))?)?;
+                record.packing_fraction = bed["packing_fraction_bulk"].as_f64();
+                record.solid_fraction = record.packing_fraction;
+                record.porosity = record.packing_fraction.map(|f| 1.0 - f);
+                record.coordination = bed["coordination_mean"].as_f64();
+                record.cof_used = bed["params"]["cof"].as_f64();
+                record.particles = bed["particles"].as_u64().unwrap_or(0) as usize;
+            }
+        }
+        let mut names: Vec<String> = std::fs::read_dir(&tmp)?
+            .flatten()
+            .map(|e| e.file_name().to_string_lossy().into_owned())
+            .filter(|n| n != "job.json" && !n.starts_with('.'))
+            .collect();
+        names.sort();
+        for name in names {
+            record
+                .sha256
+                .insert(name.clone(), sha256_file(&tmp.join(&name))?);
+            record.outputs.push(format!("{}/{}", job.id, name));
+        }
+        record.seconds = start.elapsed().as_secs_f64();
         cempack::io::atomic::write_file(&tmp.join("job.json"), |w| {
             serde_json::to_writer_pretty(&mut *w, &record)
                 .map_err(|e| cempack::Error::invalid("job", e.to_string()))?;
@@ -610,21 +695,21 @@ fn run_job(
 }
 
 /// The record of a complete job folder whose parameters and version match the plan.
-fn completed(out: &Path, job: &PlannedJob) -> Option<JobRecord> {
+fn completed(out: &Path, job: &PlannedJob, command: JobCommand) -> Option<JobRecord> {
     let text = std::fs::read_to_string(out.join(&job.id).join("job.json")).ok()?;
     let r: JobRecord = serde_json::from_str(&text).ok()?;
     (r.params == job.params
         && r.seed == job.seed
         && r.cempack_version == cempack::VERSION
-        && r.command == "generate")
-        .then_some(r)
+        && r.command == command.name())
+    .then_some(r)
 }
 
 fn failure_path(out: &Path, id: &str) -> PathBuf {
     out.join(format!("{id}.failed.txt"))
 }
 
-fn row_of(out: &Path, job: &PlannedJob) -> ManifestRow {
+fn row_of(out: &Path, job: &PlannedJob, command: JobCommand) -> ManifestRow {
     let mut row = ManifestRow {
         index: job.index,
         id: job.id.clone(),
@@ -635,7 +720,7 @@ fn row_of(out: &Path, job: &PlannedJob) -> ManifestRow {
         solid_fraction: None,
         porosity: None,
         wc_ratio: None,
-        cof: None,
+        cof_used: None,
         packing_fraction: None,
         coordination: None,
         particles: None,
@@ -644,12 +729,12 @@ fn row_of(out: &Path, job: &PlannedJob) -> ManifestRow {
         sha256: BTreeMap::new(),
         error: None,
     };
-    if let Some(r) = completed(out, job) {
+    if let Some(r) = completed(out, job, command) {
         row.status = "done".into();
-        row.solid_fraction = Some(r.solid_fraction);
-        row.porosity = Some(r.porosity);
-        row.wc_ratio = Some(r.wc_ratio);
-        row.cof = r.cof;
+        row.solid_fraction = r.solid_fraction;
+        row.porosity = r.porosity;
+        row.wc_ratio = r.wc_ratio;
+        row.cof_used = r.cof_used;
         row.packing_fraction = r.packing_fraction;
         row.coordination = r.coordination;
         row.particles = Some(r.particles);
@@ -690,7 +775,7 @@ fn write_manifest(out: &Path, stem: &str, m: &Manifest) -> anyhow::Result<()> {
                 "solid_fraction",
                 "porosity",
                 "wc_ratio",
-                "cof",
+                "cof_used",
                 "packing_fraction",
                 "coordination",
                 "particles",
@@ -717,7 +802,7 @@ fn write_manifest(out: &Path, stem: &str, m: &Manifest) -> anyhow::Result<()> {
                 opt(r.solid_fraction),
                 opt(r.porosity),
                 opt(r.wc_ratio),
-                opt(r.cof),
+                opt(r.cof_used),
                 opt(r.packing_fraction),
                 opt(r.coordination),
                 r.particles.map(|p| p.to_string()).unwrap_or_default(),
@@ -799,8 +884,7 @@ pub fn run(a: BatchArgs) -> anyhow::Result<()> {
     if a.dry_run {
         let mut total_s = 0.0;
         for j in &mine {
-            let parsed = Reparse::try_parse_from(job_argv(&j.params))?.args;
-            let est = cempack::generate::estimate(&gen::job_from(&parsed, Some(&plan.dir))?)?;
+            let est = estimate(&plan, j)?;
             total_s += est.seconds;
             println!(
                 "{:>5} {}  seed {}  ~{:.0} MB  ~{:.1} s  {}",
@@ -840,7 +924,7 @@ pub fn run(a: BatchArgs) -> anyhow::Result<()> {
     let todo: Vec<&PlannedJob> = mine
         .iter()
         .copied()
-        .filter(|j| completed(&a.out, j).is_none())
+        .filter(|j| completed(&a.out, j, plan.command).is_none())
         .collect();
     let skipped = mine.len() - todo.len();
     let abort_after: Option<usize> = std::env::var("CEMPACK_BATCH_ABORT_AFTER")
@@ -908,7 +992,10 @@ pub fn run(a: BatchArgs) -> anyhow::Result<()> {
         }
     });
     bar.finish();
-    let rows: Vec<ManifestRow> = mine.iter().map(|j| row_of(&a.out, j)).collect();
+    let rows: Vec<ManifestRow> = mine
+        .iter()
+        .map(|j| row_of(&a.out, j, plan.command))
+        .collect();
     let stem = match slice {
         Some([i, n]) => format!("manifest.slice-{i}-of-{n}"),
         None => "manifest".to_string(),
@@ -937,6 +1024,25 @@ pub fn run(a: BatchArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// Memory and time of a job: the generator's estimate; for packing jobs a flat 200 MB
+/// and 10 minutes (the engine's cost depends on how long the bed takes to settle).
+fn estimate(plan: &Plan, j: &PlannedJob) -> anyhow::Result<cempack::generate::Estimate> {
+    match plan.command {
+        JobCommand::Generate => {
+            let parsed = Reparse::try_parse_from(job_argv(&j.params))?.args;
+            Ok(cempack::generate::estimate(&gen::job_from(
+                &parsed,
+                Some(&plan.dir),
+            )?)?)
+        }
+        JobCommand::Pack => Ok(cempack::generate::Estimate {
+            peak_bytes: 200_000_000,
+            seconds: 600.0,
+            particles: 0,
+        }),
+    }
 }
 
 fn merge(a: &BatchArgs, plan: &Plan) -> anyhow::Result<()> {
@@ -977,7 +1083,11 @@ fn merge(a: &BatchArgs, plan: &Plan) -> anyhow::Result<()> {
         );
     }
     // Rows are re-read from the job folders, so the merged manifest matches the files.
-    let rows: Vec<ManifestRow> = plan.jobs.iter().map(|j| row_of(&a.out, j)).collect();
+    let rows: Vec<ManifestRow> = plan
+        .jobs
+        .iter()
+        .map(|j| row_of(&a.out, j, plan.command))
+        .collect();
     let bad = rows.iter().filter(|r| r.status != "done").count();
     write_manifest(&a.out, "manifest", &manifest_of(plan, None, rows))?;
     if !a.quiet {
@@ -998,8 +1108,7 @@ fn emit_slurm(a: &BatchArgs, plan: &Plan, tasks: usize) -> anyhow::Result<()> {
     let mut mem = 0u64;
     let mut secs = 0.0f64;
     for j in &plan.jobs {
-        let parsed = Reparse::try_parse_from(job_argv(&j.params))?.args;
-        let est = cempack::generate::estimate(&gen::job_from(&parsed, Some(&plan.dir))?)?;
+        let est = estimate(plan, j)?;
         mem = mem.max(est.peak_bytes);
         secs += est.seconds;
     }

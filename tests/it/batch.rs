@@ -334,3 +334,41 @@ fn plan_error_zero_replicates() {
     assert!(plan_error("zero_replicates.toml")
         .contains("zero_replicates.toml:1: replicates: must be a positive integer"));
 }
+
+#[test]
+fn pack_plans_run_the_engine_and_record_its_measures() {
+    let plan = fixture("plans/pack.toml");
+    let out = scratch("batch-pack");
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&out);
+    let rows = m["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 4);
+    check_manifest_matches_files(&out, &m);
+    for r in rows {
+        let cof: f64 = r["params"]["cof"][0].as_str().unwrap().parse().unwrap();
+        assert_eq!(r["cof_used"].as_f64().unwrap(), cof);
+        let bed: serde_json::Value = serde_json::from_slice(
+            &std::fs::read(out.join(r["id"].as_str().unwrap()).join("bed.json")).unwrap(),
+        )
+        .unwrap();
+        assert_eq!(r["packing_fraction"], bed["packing_fraction_bulk"]);
+        assert_eq!(r["coordination"], bed["coordination_mean"]);
+        assert_eq!(bed["seed"], r["seed"]);
+        assert!(r["wc_ratio"].is_null());
+    }
+    let csv = std::fs::read_to_string(out.join("manifest.csv")).unwrap();
+    assert!(csv
+        .lines()
+        .next()
+        .unwrap()
+        .contains(",cof_used,packing_fraction,coordination,"));
+}
