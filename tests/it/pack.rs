@@ -25,7 +25,9 @@ fn params(mode: Mode, cof: f64, seed: u64) -> PackParams {
         seed,
         ..PackParams::default()
     };
-    p.stop.max_iterations = 4000;
+    // Shorter stop windows than the default keep the suite fast on small beds.
+    p.stop.window = 200;
+    p.stop.max_iterations = 3000;
     p
 }
 
