@@ -80,7 +80,8 @@ pub struct PackArgs {
     /// Master seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Worker threads (the result is identical for any value).
+    /// Worker threads. The engine is sequential (one thread); the result is identical for
+    /// any value.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Iteration cap of the stop rule.

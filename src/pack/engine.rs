@@ -65,7 +65,9 @@ pub struct Bed {
     scratch: Vec<(u32, [i32; 3])>,
     mean_diameter: f64,
     tops: Vec<i32>,
-    /// Diagnostic counters of the free-fall bookkeeping.
+    /// Diagnostic counters of the free-fall bookkeeping: isolation tests, failed at a
+    /// wall, failed near a falling body, failed near an active body, succeeded, and the
+    /// sum of the horizons granted.
     pub diag: [u64; 6],
 }
 
