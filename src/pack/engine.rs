@@ -324,7 +324,7 @@ impl Bed {
             .map(|s| params.gravity_force(s.diameter))
             .collect();
         let exts: Vec<i32> = shapes.iter().map(|s| s.ext).collect();
-        let counts = ClassCounts(classes.iter().map(|c| c.1).collect());
+        let counts: Vec<usize> = classes.iter().map(|c| c.1).collect();
         let bed = Bed {
             params: params.clone(),
             spec: spec.clone(),
@@ -357,7 +357,7 @@ impl Bed {
             tops: Vec::new(),
             diag: [0; 6],
         };
-        Ok((bed, counts.0))
+        Ok((bed, counts))
     }
 
     fn place_rsa(&mut self, counts: &[usize]) -> Result<()> {
@@ -411,10 +411,6 @@ impl Bed {
                 requested: count,
                 placed,
             });
-            if placed < count {
-                // RSA saturated: smaller classes are still tried.
-                continue;
-            }
         }
         Ok(())
     }
@@ -1031,5 +1027,3 @@ impl Bed {
         }
     }
 }
-
-struct ClassCounts(Vec<usize>);
