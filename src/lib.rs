@@ -8,6 +8,7 @@
 //! - [`psd`]: size distributions and voxel size classes;
 //! - [`mix`]: solid phases, densities and w/c conversion;
 //! - [`place`]: random sequential addition (RSA);
+//! - [`pack`]: the paper's discrete packing engine (RSA cloud, pseudo-contact mechanics);
 //! - [`generate`]: the whole job, PSD in, images out;
 //! - [`io`]: one module per file format (specs in `formats/`).
 //!
