@@ -671,20 +671,41 @@ impl Bed {
         (phi, h)
     }
 
-    /// Top of the bed: one above the 98th percentile of the particles' highest voxels
-    /// (robust to a few loose grains on top).
+    /// Top of the bed: one above the 98th percentile of the grains' highest voxels,
+    /// weighted by grain volume (robust to a few loose grains on top; for one size it is
+    /// the plain percentile, for a PSD the large grains count by their volume).
     fn bed_top(&mut self) -> usize {
         if self.pos.is_empty() {
             return 1;
         }
+        let mono = self.cache.shapes.len() == 1;
         self.tops.clear();
         for (p, &s) in self.pos.iter().zip(&self.shape_of) {
             self.tops.push(p[2] + self.cache.shapes[s].hi[2]);
         }
         let n = self.tops.len();
-        let k = ((n as f64 * 0.98).floor() as usize).min(n - 1);
-        let (_, v, _) = self.tops.select_nth_unstable(k);
-        (*v + 1) as usize
+        if mono {
+            let k = ((n as f64 * 0.98).floor() as usize).min(n - 1);
+            let (_, v, _) = self.tops.select_nth_unstable(k);
+            return (*v + 1) as usize;
+        }
+        let mut w: Vec<(i32, u64)> = self
+            .tops
+            .iter()
+            .zip(&self.shape_of)
+            .map(|(&t, &s)| (t, self.cache.shapes[s].volume as u64))
+            .collect();
+        w.sort_unstable();
+        let total: u64 = w.iter().map(|v| v.1).sum();
+        let limit = (total as f64 * 0.98).floor() as u64;
+        let mut acc = 0u64;
+        for &(t, v) in &w {
+            acc += v;
+            if acc > limit {
+                return (t + 1) as usize;
+            }
+        }
+        (w[w.len() - 1].0 + 1) as usize
     }
 
     /// Check that no two bodies share a voxel and every body is inside the walls.

@@ -55,7 +55,8 @@ pub struct Measures {
     pub deep_window: Window,
     /// Solid fraction of the whole bed up to its top.
     pub packing_fraction_bed: f64,
-    /// Top of the bed: one above the 98th percentile of the grains' highest voxels.
+    /// Top of the bed: one above the volume-weighted 98th percentile of the grains'
+    /// highest voxels.
     pub bed_top: usize,
     /// Volume-weighted mean diameter `d` in voxels.
     pub mean_diameter: f64,
