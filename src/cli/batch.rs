@@ -442,43 +442,12 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
             argv[0] = "pack".into();
             argv.push("--out=.".into());
             if let Err(e) = ReparsePack::try_parse_from(&argv) {
-                let msg = e.to_string();
-                let key = msg
-                    .split("'--")
-                    .nth(1)
-                    .and_then(|r| r.split([' ', '\'', '=']).next())
-                    .unwrap_or("")
-                    .to_string();
-                let line =
-                    line_of(&text, Some("sweep"), &key).max(line_of(&text, Some(section), &key));
-                bail!(
-                    "{p}:{line}: {key}: {}",
-                    msg.lines()
-                        .next()
-                        .unwrap_or("")
-                        .trim_start_matches("error: ")
-                );
+                return Err(option_error(&text, &p.to_string(), section, &e));
             }
             continue;
         }
-        let parsed = Reparse::try_parse_from(&argv).map_err(|e| {
-            let msg = e.to_string();
-            let key = msg
-                .split("'--")
-                .nth(1)
-                .and_then(|r| r.split([' ', '\'', '=']).next())
-                .unwrap_or("")
-                .to_string();
-            let line =
-                line_of(&text, Some("sweep"), &key).max(line_of(&text, Some("generate"), &key));
-            anyhow::anyhow!(
-                "{p}:{line}: {key}: {}",
-                msg.lines()
-                    .next()
-                    .unwrap_or("")
-                    .trim_start_matches("error: ")
-            )
-        })?;
+        let parsed = Reparse::try_parse_from(&argv)
+            .map_err(|e| option_error(&text, &p.to_string(), section, &e))?;
         let job_spec = gen::job_from(&parsed.args, Some(&dir)).and_then(|j| {
             cempack::generate::solid_fraction_of(&j)?;
             Ok(j)
@@ -516,6 +485,25 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
         replicates,
         jobs,
     })
+}
+
+/// A clap error on a job's options as a plan error naming the key and its line.
+fn option_error(text: &str, plan: &str, section: &str, e: &clap::Error) -> anyhow::Error {
+    let msg = e.to_string();
+    let key = msg
+        .split("'--")
+        .nth(1)
+        .and_then(|r| r.split([' ', '\'', '=']).next())
+        .unwrap_or("")
+        .to_string();
+    let line = line_of(text, Some("sweep"), &key).max(line_of(text, Some(section), &key));
+    anyhow::anyhow!(
+        "{plan}:{line}: {key}: {}",
+        msg.lines()
+            .next()
+            .unwrap_or("")
+            .trim_start_matches("error: ")
+    )
 }
 
 fn read_jobs_csv(
