@@ -102,6 +102,9 @@ pub struct PackArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Print the bed (grains per class, box) and estimated memory and time; run nothing.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 #[derive(Serialize)]
@@ -259,6 +262,36 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         digitisation: rule,
         classes,
     };
+    if a.dry_run {
+        let grains: usize = spec.classes.iter().map(|c| c.count).sum();
+        println!(
+            "box {}x{}x{} at {} um/voxel, {} grains ({} solid voxels)",
+            spec.dims[0], spec.dims[1], spec.dims[2], spec.resolution_um, grains, solid
+        );
+        for c in &spec.classes {
+            println!(
+                "  size {:>3} (d = {:>3} voxels): {:>7} grains x {:>7} voxels",
+                c.size,
+                rule.diameter_of(c.size),
+                c.count,
+                lib.volume(rule, c.size)
+            );
+        }
+        // Engine state is a few hundred bytes per grain plus the pair cache; the images
+        // of the bed are written from the particle list (5 bytes per voxel up to the top).
+        let bed_voxels = (spec.dims[0] * spec.dims[1]) as f64
+            * (solid as f64 / (spec.dims[0] * spec.dims[1]) as f64 / 0.5);
+        let mem = 12e6 + grains as f64 * 2e3 + if a.no_image { 0.0 } else { bed_voxels * 5.0 };
+        // Measured: 2-5 us per grain-iteration (reports/engine-fig7.md); the cap bounds it.
+        let secs = grains as f64 * a.max_iterations as f64 * 3e-6;
+        println!(
+            "estimated peak memory {:.0} MB; time at most ~{:.0} s (the {}-iteration cap at ~3 us per grain-iteration; settled beds stop earlier)",
+            mem / 1e6,
+            secs,
+            a.max_iterations
+        );
+        return Ok(());
+    }
     let mut params = PackParams {
         mode: match a.mode {
             ModeArg::Contact => Mode::Contact,

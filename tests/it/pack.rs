@@ -255,3 +255,31 @@ fn pack_cli_rejects_bad_input() {
     assert!(stderr(&o).contains("--bed-height"), "{}", stderr(&o));
     assert!(!dir.join("bed.json").exists());
 }
+
+#[test]
+fn pack_dry_run_estimates_and_writes_nothing() {
+    let out = crate::common::scratch("pack-dry").join("bed");
+    let o = crate::common::cempack(&[
+        "pack",
+        "--radius",
+        "9",
+        "--count",
+        "6000",
+        "--box",
+        "400x400x2300",
+        "--out",
+        out.to_str().unwrap(),
+        "--dry-run",
+    ]);
+    assert!(o.status.success(), "{}", crate::common::stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains("6000 grains (18426000 solid voxels)"),
+        "{text}"
+    );
+    assert!(
+        text.contains("estimated peak memory") && text.contains("time at most"),
+        "{text}"
+    );
+    assert!(!out.exists());
+}
