@@ -4,6 +4,7 @@ use clap::{Parser, Subcommand};
 
 mod analyze;
 mod batch;
+mod calibrate;
 mod config_file;
 mod convert;
 mod distribute;
@@ -26,6 +27,8 @@ pub struct Cli {
 enum Command {
     /// Generate a microstructure (.img, .pimg, particle list and summary) from a PSD and a w/c ratio.
     Generate(Box<generate::GenerateArgs>),
+    /// Run the packing engine over a grid of friction coefficients and seeds and write a calibration table.
+    Calibrate(Box<calibrate::CalibrateArgs>),
     /// Run a parameter study from a plan (resumable; sliceable for SLURM arrays / GNU parallel).
     Batch(batch::BatchArgs),
     /// Print dimensions, phase fractions, porosity and particle statistics of an image.
@@ -47,6 +50,7 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Generate(a) => generate::run(*a),
         Command::Analyze(a) => analyze::run(a),
         Command::Batch(a) => batch::run(a),
+        Command::Calibrate(a) => calibrate::run(*a),
         Command::Convert(a) => convert::run(*a),
         Command::Pack(a) => pack::run(*a),
         Command::Distribute(a) => distribute::run(a),

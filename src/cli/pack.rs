@@ -71,6 +71,10 @@ pub struct PackArgs {
     /// Vibration as a fraction of gravity.
     #[arg(long, default_value_t = 0.1)]
     pub vibration: f64,
+    /// Gravity on a grain of diameter d scales as (d / 18)^EXPONENT (0: the same force on
+    /// every grain).
+    #[arg(long, value_name = "EXPONENT", default_value_t = 0.5)]
+    pub gravity_exponent: f64,
     /// Digitisation rule (default: paper for --radius/--diameter, genmic for a PSD).
     #[arg(long, value_enum)]
     pub digitisation: Option<RuleArg>,
@@ -303,6 +307,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         sv: a.sv,
         gravity: a.gravity,
         vibration: a.vibration,
+        gravity_exponent: a.gravity_exponent,
         seed: a.seed,
         free_fall_skip: !a.no_skip,
         ..PackParams::default()

@@ -2,6 +2,7 @@
 
 mod analysis;
 mod batch;
+mod calibrate;
 mod clinker;
 mod common;
 mod export;
