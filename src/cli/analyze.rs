@@ -61,6 +61,9 @@ pub struct AnalyzeArgs {
     /// Also write profile.csv, rev.csv, coordination.csv, two-point.csv into this folder.
     #[arg(long, value_name = "DIR")]
     pub csv: Option<PathBuf>,
+    /// Print the image size and the estimated memory and time; do nothing else.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 #[derive(serde::Serialize)]
@@ -127,6 +130,15 @@ struct SurfaceRow {
 }
 
 pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
+    if a.dry_run {
+        // The image (3-4 bytes per voxel while read), the particle image (4 + text) and
+        // the per-particle contact lists of --coordination.
+        let per_voxel = 4.0 + if a.pimg.is_some() { 10.0 } else { 0.0 };
+        let ns = 30.0
+            + if a.coordination { 300.0 } else { 0.0 }
+            + if a.two_point.is_some() { 400.0 } else { 0.0 };
+        return super::estimate::image_dry_run(&a.image, "analyze", per_voxel, ns);
+    }
     use cempack::io::vcctl::{self, VoxelOrder};
     let order = a.order.map(|o| match o {
         super::generate::OrderArg::ZFastest => VoxelOrder::ZFastest,

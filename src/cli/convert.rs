@@ -55,6 +55,9 @@ pub struct ConvertArgs {
     /// Generator seed to record in the raw format's JSON sidecar.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Print the image size and the estimated memory and time; do nothing else.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 fn is_csv(p: &Path) -> bool {
@@ -68,6 +71,12 @@ fn read_particles(path: &Path) -> anyhow::Result<Vec<cempack::Particle>> {
 }
 
 pub fn run(a: ConvertArgs) -> anyhow::Result<()> {
+    if a.dry_run && !is_csv(&a.input) {
+        // The text reader holds the file (~2-4 bytes per voxel) and the image; zlib
+        // streams slab by slab (reports/export-bench.md: ~55 ns per voxel at level 6).
+        let per_voxel = if a.pimg.is_some() { 12.0 } else { 4.0 };
+        return super::estimate::image_dry_run(&a.input, "convert", per_voxel, 80.0);
+    }
     let format = match &a.format {
         Some(f) => Format::parse(f)?,
         None => Format::from_extension(&a.output)?,

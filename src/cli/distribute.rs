@@ -41,6 +41,9 @@ pub struct DistributeArgs {
     /// No progress bar.
     #[arg(long, short)]
     pub quiet: bool,
+    /// Print the image size and the estimated memory and time; do nothing else.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 /// Load clinker data from `--clinker NAME` or `--pfc FILE --correlation ROOT`.
@@ -120,6 +123,10 @@ pub fn write_outputs(
 }
 
 pub fn run(a: DistributeArgs) -> anyhow::Result<()> {
+    if a.dry_run {
+        // reports/clinker-bench.md: 81 MB and ~1.9 s CPU at 100^3, 634 MB at 200^3.
+        return super::estimate::image_dry_run(&a.image, "distribute", 80.0, 2000.0);
+    }
     let data = clinker_data(
         a.clinker.as_deref(),
         a.pfc.as_deref(),

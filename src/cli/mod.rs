@@ -8,6 +8,7 @@ mod calibrate;
 mod config_file;
 mod convert;
 mod distribute;
+mod estimate;
 mod generate;
 mod pack;
 pub mod progress;

@@ -27,6 +27,9 @@ pub struct RenderArgs {
     pub pimg: Option<PathBuf>,
     #[command(flatten)]
     pub psd: PsdArgs,
+    /// Print the image size and the estimated memory and time; do nothing else.
+    #[arg(long)]
+    pub dry_run: bool,
 }
 
 fn stem(p: &Path) -> String {
@@ -55,6 +58,9 @@ pub fn achieved_psd(pimg: &cempack::ParticleImage) -> Vec<(f64, f64)> {
 }
 
 pub fn run(a: RenderArgs) -> anyhow::Result<()> {
+    if a.dry_run {
+        return super::estimate::image_dry_run(&a.image, "render", 4.0, 25.0);
+    }
     let (_, img) = vcctl::read_img_file(&a.image, None)?;
     let dims = img.lattice.dims;
     let slices = if a.slice.is_empty() {

@@ -590,6 +590,26 @@ pub fn read_pimg<R: Read>(r: R, order: Option<VoxelOrder>) -> Result<(ImgHeader,
     Ok((h, ParticleImage { lattice, ids }))
 }
 
+/// Read only the header of an image file (for estimates before a long run).
+///
+/// ```no_run
+/// let h = cempack::io::vcctl::read_header_file("paste.img".as_ref()).unwrap();
+/// println!("{:?}", h.dims);
+/// ```
+pub fn read_header_file(path: &Path) -> Result<ImgHeader> {
+    use std::io::Read as _;
+    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+    let mut head = Vec::new();
+    f.take(4096)
+        .read_to_end(&mut head)
+        .map_err(|e| Error::io(path, e))?;
+    let mut t = Tokens::new(&head);
+    if t.peek().is_none() {
+        return Err(Error::parse(0, "header", "the file is empty").in_file(path));
+    }
+    parse_header(&mut t).map_err(|e| e.in_file(path))
+}
+
 /// Read a phase image file; errors name the file.
 ///
 /// ```no_run

@@ -126,3 +126,25 @@ fn analyze_command_writes_json_and_csv() {
     let o = cempack(&["analyze", img.to_str().unwrap(), "--coordination"]);
     assert!(!o.status.success());
 }
+
+#[test]
+fn every_image_command_has_a_dry_run() {
+    let img = crate::common::fixture("tiny_v7.img");
+    let i = img.to_str().unwrap();
+    let out = scratch("dry-runs").join("never.vti");
+    for args in [
+        vec!["convert", i, out.to_str().unwrap(), "--dry-run"],
+        vec!["distribute", i, "--clinker", "cement140", "--dry-run"],
+        vec!["render", i, "--dry-run"],
+        vec!["analyze", i, "--dry-run"],
+    ] {
+        let o = cempack(&args);
+        assert!(o.status.success(), "{args:?}: {}", stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains("2x2x2 voxels") && text.contains("estimated peak memory"),
+            "{args:?}: {text}"
+        );
+    }
+    assert!(!out.exists());
+}
