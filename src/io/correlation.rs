@@ -111,13 +111,9 @@ pub fn read<R: BufRead>(r: R) -> Result<Correlation> {
     let mut count: Option<(usize, usize)> = None;
     let mut points: Vec<(f64, f64)> = Vec::new();
     let mut last_line = 0;
-    for (i, line) in r.lines().enumerate() {
-        let n = i + 1;
-        let line = line.map_err(|e| Error::parse(n, "line", format!("cannot read: {e}")))?;
-        let t = line.trim().trim_start_matches('\u{feff}');
-        if t.is_empty() {
-            continue;
-        }
+    for item in crate::io::text::nonblank_lines(r) {
+        let (n, line) = item?;
+        let t = line.as_str();
         last_line = n;
         if count.is_none() {
             if let Some(rest) = t.strip_prefix("Resolution:") {

@@ -9,6 +9,7 @@ pub mod particles;
 pub mod pfc;
 pub mod psd_table;
 pub mod raw_mhd;
+pub mod text;
 pub mod tiff;
 pub mod vcctl;
 pub mod vti;

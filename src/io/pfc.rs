@@ -83,13 +83,9 @@ impl PhaseFractions {
 pub fn read<R: BufRead>(r: R) -> Result<PhaseFractions> {
     let mut rows: Vec<(PhaseId, f64, f64)> = Vec::new();
     let mut last = 0;
-    for (i, line) in r.lines().enumerate() {
-        let n = i + 1;
-        let line = line.map_err(|e| Error::parse(n, "line", format!("cannot read: {e}")))?;
-        let t = line.trim().trim_start_matches('\u{feff}');
-        if t.is_empty() {
-            continue;
-        }
+    for item in crate::io::text::nonblank_lines(r) {
+        let (n, line) = item?;
+        let t = line.as_str();
         last = n;
         if rows.len() == 6 {
             return Err(Error::parse(
