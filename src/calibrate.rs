@@ -8,14 +8,15 @@ use serde::{Deserialize, Serialize};
 /// Version of the table layout.
 pub const SCHEMA_VERSION: u32 = 1;
 
-/// What a table was made with that decides whether it still holds: the cempack version
-/// (the engine is part of it) and the digitisation rule.
+/// What a table was made with that decides whether it still holds: the engine's
+/// result revision ([`crate::pack::ENGINE_REVISION`]); the digitisation rule is checked
+/// beside it. A new cempack release whose engine gives the same beds keeps its tables.
 ///
 /// ```
-/// assert!(cempack::calibrate::engine_id().starts_with("cempack "));
+/// assert_eq!(cempack::calibrate::engine_id(), format!("cempack-engine r{}", cempack::pack::ENGINE_REVISION));
 /// ```
 pub fn engine_id() -> String {
-    format!("cempack {} pack-engine", crate::VERSION)
+    format!("cempack-engine r{}", crate::pack::ENGINE_REVISION)
 }
 
 /// One friction coefficient of a calibration.
@@ -100,7 +101,7 @@ impl CalibrationTable {
     /// ```
     /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), pack_options: vec![], points: vec![] };
     /// assert!(t.check_current("paper").is_ok());
-    /// t.engine = "cempack 0.0.1 pack-engine".into();
+    /// t.engine = "cempack-engine r0".into();
     /// assert!(t.check_current("paper").unwrap_err().to_string().contains("stale"));
     /// ```
     pub fn check_current(&self, digitisation: &str) -> Result<()> {

@@ -60,6 +60,12 @@ use crate::phase::PhaseId;
 use crate::progress::Progress;
 use serde::{Deserialize, Serialize};
 
+/// Revision of the engine's results: bumped by every change that can move a grain
+/// (a different random stream, move rule, stop rule or default). Calibration tables
+/// record it, so a table made by another revision is reported as stale
+/// (`formats/calibration.md`). Pure speed-ups that keep every bed bit-identical keep it.
+pub const ENGINE_REVISION: u32 = 1;
+
 /// What the engine does after the RSA start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]

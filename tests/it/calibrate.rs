@@ -55,7 +55,7 @@ fn calibration_table_is_monotone_and_looks_up_cof() {
         "{e}"
     );
     let mut stale = t.clone();
-    stale.engine = "cempack 0.0.0 pack-engine".into();
+    stale.engine = "cempack-engine r0".into();
     assert!(stale
         .check_current("paper")
         .unwrap_err()
