@@ -1,6 +1,6 @@
 //! The paper's benchmark: 6000 spheres r = 9 in 400x400x2300, RSA to stable.
 //!
-//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--no-skip] [--trace K]`
+//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--classes SIZE:COUNT,...] [--no-skip] [--trace K]`
 //!
 //! Prints one line per K iterations (moving, free fall, phi) with `--trace K`, then a
 //! summary line with the wall seconds of the RSA start and of the run.
@@ -50,14 +50,33 @@ fn main() {
     let trace: u64 = get("--trace")
         .map(|v| v.parse().expect("--trace"))
         .unwrap_or(0);
-    let spec = BedSpec {
-        dims: [dims[0], dims[1], dims[2]],
-        resolution_um: 1.0,
-        digitisation: Digitisation::Paper,
-        classes: vec![GrainClass {
-            size: radius,
-            count,
-        }],
+    // `--classes SIZE:COUNT,...` (genmic diameters, e.g. from `cempack pack --dry-run`)
+    // replaces the mono-sized bed.
+    let spec = match get("--classes") {
+        Some(list) => BedSpec {
+            dims: [dims[0], dims[1], dims[2]],
+            resolution_um: 1.0,
+            digitisation: Digitisation::Genmic,
+            classes: list
+                .split(',')
+                .map(|t| {
+                    let (s, c) = t.split_once(':').expect("--classes SIZE:COUNT,...");
+                    GrainClass {
+                        size: s.trim().parse().expect("size"),
+                        count: c.trim().parse().expect("count"),
+                    }
+                })
+                .collect(),
+        },
+        None => BedSpec {
+            dims: [dims[0], dims[1], dims[2]],
+            resolution_um: 1.0,
+            digitisation: Digitisation::Paper,
+            classes: vec![GrainClass {
+                size: radius,
+                count,
+            }],
+        },
     };
     let t0 = Instant::now();
     let mut bed = Bed::from_rsa(&params, &spec).expect("rsa");

@@ -57,6 +57,191 @@ pub struct CalibrationTable {
     pub pack_options: Vec<String>,
     /// Points in ascending `cof`.
     pub points: Vec<CalibrationPoint>,
+    /// The packed grains as [`grains_key`] spells them: what `generate --method pack`
+    /// matches a table by (absent in tables written by `cempack calibrate`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grains_key: Option<String>,
+    /// The bed box of the runs.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub dims: Option<[usize; 3]>,
+    /// Smallest packed nominal diameter (voxels), for a PSD.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_diameter: Option<u32>,
+}
+
+/// The canonical spelling of a bed's grains: digitisation, resolution and every class's
+/// size and share of the packed voxels (6 decimals). Two beds with the same key hold the
+/// same grains in the same proportions, whatever their size.
+///
+/// ```
+/// use cempack::pack::GrainClass;
+/// use cempack::grain::Digitisation::Paper;
+/// let a = cempack::calibrate::grains_key(Paper, 1.0, &[GrainClass { size: 9, count: 10 }]);
+/// let b = cempack::calibrate::grains_key(Paper, 1.0, &[GrainClass { size: 9, count: 600 }]);
+/// assert_eq!(a, b);
+/// assert_eq!(a, "paper 1um 9:1.000000");
+/// ```
+pub fn grains_key(
+    rule: crate::grain::Digitisation,
+    resolution_um: f64,
+    classes: &[crate::pack::GrainClass],
+) -> String {
+    let lib = crate::grain::GrainLibrary::new();
+    let vox: Vec<(u32, f64)> = classes
+        .iter()
+        .filter(|c| c.count > 0)
+        .map(|c| (c.size, c.count as f64 * lib.volume(rule, c.size) as f64))
+        .collect();
+    let total: f64 = vox.iter().map(|v| v.1).sum::<f64>().max(1.0);
+    let mut key = format!("{} {}um", rule.name(), resolution_um);
+    for (s, v) in vox {
+        key.push_str(&format!(" {s}:{:.6}", v / total));
+    }
+    key
+}
+
+/// One run of a grid: cof, seed, bulk packing fraction, coordination, iterations, stop.
+type GridRun = (f64, u64, f64, f64, u64, String);
+
+/// Run the engine at every `cof` and seed on `spec` (runs in parallel on the rayon pool;
+/// each run is independent, so the table is the same for any thread count) and build
+/// the table. `params` gives everything but `cof` and `seed`.
+///
+/// ```no_run
+/// use cempack::pack::{BedSpec, GrainClass, PackParams};
+/// let spec = BedSpec { dims: [24, 24, 300], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Paper, classes: vec![GrainClass { size: 3, count: 120 }] };
+/// let t = cempack::calibrate::run_grid(&PackParams::default(), &spec, &[0.0, 2.0], &[1], "radius 3").unwrap();
+/// assert_eq!(t.points.len(), 2);
+/// ```
+pub fn run_grid(
+    params: &crate::pack::PackParams,
+    spec: &crate::pack::BedSpec,
+    cofs: &[f64],
+    seeds: &[u64],
+    grains: &str,
+) -> Result<CalibrationTable> {
+    use rayon::prelude::*;
+    let mut cofs = cofs.to_vec();
+    cofs.sort_by(|a, b| a.total_cmp(b));
+    cofs.dedup();
+    let jobs: Vec<(f64, u64)> = cofs
+        .iter()
+        .flat_map(|&c| seeds.iter().map(move |&s| (c, s)))
+        .collect();
+    let runs: Vec<Result<GridRun>> = jobs
+        .par_iter()
+        .map(|&(cof, seed)| {
+            let mut p = params.clone();
+            p.cof = cof;
+            p.seed = seed;
+            let r = crate::pack::run(&p, spec, &crate::progress::Silent)?;
+            Ok((
+                cof,
+                seed,
+                r.measures.packing_fraction_bulk,
+                r.measures.coordination_mean,
+                r.iterations,
+                match r.stop_reason {
+                    crate::pack::StopReason::Settled => "settled",
+                    crate::pack::StopReason::IterationCap => "iteration-cap",
+                    crate::pack::StopReason::RsaOnly => "rsa-only",
+                }
+                .to_string(),
+            ))
+        })
+        .collect();
+    let runs: Vec<_> = runs.into_iter().collect::<Result<_>>()?;
+    let points = cofs
+        .iter()
+        .map(|&c| {
+            let of: Vec<_> = runs
+                .iter()
+                .filter(|r| r.0 == c)
+                .map(|r| (r.1, r.2, r.3, r.4, r.5.clone()))
+                .collect();
+            CalibrationPoint::from_runs(c, &of)
+        })
+        .collect();
+    let mut options = vec![
+        format!("--mode={}", params.mode.name()),
+        format!("--ce={}", params.ce),
+        format!("--sv={}", params.sv),
+        format!("--gravity={}", params.gravity),
+        format!("--gravity-exponent={}", params.gravity_exponent),
+        format!("--vibration={}", params.vibration),
+        format!("--window={}", params.stop.window),
+        format!("--max-iterations={}", params.stop.max_iterations),
+    ];
+    options.push(format!(
+        "--box={}x{}x{}",
+        spec.dims[0], spec.dims[1], spec.dims[2]
+    ));
+    Ok(CalibrationTable {
+        schema_version: SCHEMA_VERSION,
+        engine: engine_id(),
+        digitisation: spec.digitisation.name().into(),
+        resolution_um: spec.resolution_um,
+        grains: grains.into(),
+        pack_options: options,
+        points,
+        grains_key: Some(grains_key(
+            spec.digitisation,
+            spec.resolution_um,
+            &spec.classes,
+        )),
+        dims: Some(spec.dims),
+        min_diameter: None,
+    })
+}
+
+/// The built-in tables, embedded in the binary: `(name, JSON)`.
+const BUILTIN: &[(&str, &str)] = &[
+    ("mono-r9", include_str!("tables/mono-r9.json")),
+    ("cement140", include_str!("tables/cement140.json")),
+    ("cement141", include_str!("tables/cement141.json")),
+    ("cement152", include_str!("tables/cement152.json")),
+];
+
+/// The names of the built-in tables.
+///
+/// ```
+/// assert!(cempack::calibrate::builtin_names().contains(&"mono-r9"));
+/// ```
+pub fn builtin_names() -> Vec<&'static str> {
+    BUILTIN.iter().map(|b| b.0).collect()
+}
+
+/// A built-in table by name.
+///
+/// ```
+/// let t = cempack::calibrate::builtin("mono-r9").unwrap();
+/// assert_eq!(t.digitisation, "paper");
+/// ```
+pub fn builtin(name: &str) -> Option<CalibrationTable> {
+    BUILTIN
+        .iter()
+        .find(|b| b.0 == name)
+        .and_then(|b| serde_json::from_str(b.1).ok())
+}
+
+/// The built-in table for a bed's grains key and smallest packed diameter, if one was
+/// made for them: `(name, table)`.
+///
+/// ```
+/// let t = cempack::calibrate::builtin("mono-r9").unwrap();
+/// let key = t.grains_key.clone().unwrap();
+/// assert_eq!(cempack::calibrate::builtin_for(&key, None).unwrap().0, "mono-r9");
+/// assert!(cempack::calibrate::builtin_for("paper 1um 3:1.000000", None).is_none());
+/// ```
+pub fn builtin_for(
+    key: &str,
+    min_diameter: Option<u32>,
+) -> Option<(&'static str, CalibrationTable)> {
+    BUILTIN.iter().find_map(|b| {
+        let t: CalibrationTable = serde_json::from_str(b.1).ok()?;
+        let same_min = t.min_diameter.is_none() || t.min_diameter == min_diameter;
+        (t.grains_key.as_deref() == Some(key) && same_min).then_some((b.0, t))
+    })
 }
 
 /// Mean and sample standard deviation.
@@ -99,7 +284,7 @@ impl CalibrationTable {
     /// Refuse a table made by another engine or for another digitisation rule.
     ///
     /// ```
-    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), pack_options: vec![], points: vec![] };
+    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), pack_options: vec![], points: vec![], grains_key: None, dims: None, min_diameter: None };
     /// assert!(t.check_current("paper").is_ok());
     /// t.engine = "cempack-engine r0".into();
     /// assert!(t.check_current("paper").unwrap_err().to_string().contains("stale"));
@@ -140,56 +325,74 @@ impl CalibrationTable {
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.62), p(1.0, 0.52)] };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.62), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
     /// assert_eq!(t.range(), (0.52, 0.62));
     /// ```
     pub fn range(&self) -> (f64, f64) {
-        let v: Vec<f64> = self
-            .points
-            .iter()
-            .map(|p| p.packing_fraction_mean)
-            .collect();
-        (
-            v.iter().copied().fold(f64::INFINITY, f64::min),
-            v.iter().copied().fold(f64::NEG_INFINITY, f64::max),
-        )
+        let m = self.monotone();
+        match (m.first(), m.last()) {
+            (Some(a), Some(b)) => (b.1, a.1),
+            _ => (f64::NAN, f64::NAN),
+        }
     }
 
-    /// The friction coefficient that gives packing fraction `phi`, by linear
-    /// interpolation between the two points that bracket it. The table must fall
-    /// strictly with `cof`; a target outside the calibrated range is an error that says
-    /// what is reachable.
+    /// The table made monotone: the mean packing fractions fitted by a non-increasing
+    /// sequence in `cof` (isotonic regression, pool-adjacent-violators, weighted by the
+    /// seeds), each pooled block of points merged into one point at its mean `cof`. A
+    /// table whose seeds' noise crosses its trend between neighbouring `cof`s stays
+    /// usable; the blocks are strictly falling. `(cof, packing fraction)` pairs.
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.62), p(0.7, 0.55), p(1.0, 0.52)] };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.630), p(0.3, 0.634), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
+    /// let m = t.monotone();
+    /// assert_eq!(m.len(), 2);
+    /// assert!((m[0].0 - 0.15).abs() < 1e-12 && (m[0].1 - 0.632).abs() < 1e-12);
+    /// ```
+    pub fn monotone(&self) -> Vec<(f64, f64)> {
+        // Blocks of (sum cof * w, sum phi * w, w, points).
+        let mut blocks: Vec<(f64, f64, f64, usize)> = Vec::new();
+        for p in &self.points {
+            let w = p.seeds.len().max(1) as f64;
+            blocks.push((p.cof * w, p.packing_fraction_mean * w, w, 1));
+            while blocks.len() >= 2 {
+                let b = blocks[blocks.len() - 1];
+                let a = blocks[blocks.len() - 2];
+                if b.1 / b.2 < a.1 / a.2 {
+                    break;
+                }
+                blocks.pop();
+                let last = blocks.len() - 1;
+                blocks[last] = (a.0 + b.0, a.1 + b.1, a.2 + b.2, a.3 + b.3);
+            }
+        }
+        blocks.iter().map(|b| (b.0 / b.2, b.1 / b.2)).collect()
+    }
+
+    /// The friction coefficient that gives packing fraction `phi`, by linear
+    /// interpolation between the two points of [`CalibrationTable::monotone`] that
+    /// bracket it. A target outside the calibrated range is an error that says what is
+    /// reachable.
+    ///
+    /// ```
+    /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.62), p(0.7, 0.55), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
     /// assert!((t.cof_for(0.585).unwrap() - 0.35).abs() < 1e-12);
     /// assert!(t.cof_for(0.64).unwrap_err().to_string().contains("densest"));
     /// ```
     pub fn cof_for(&self, phi: f64) -> Result<f64> {
-        let pts = &self.points;
+        let pts = self.monotone();
         if pts.len() < 2 {
             return Err(Error::invalid(
                 "calibration",
-                "the table needs at least two friction coefficients",
+                "the table needs at least two friction coefficients with different packing fractions",
             ));
-        }
-        for w in pts.windows(2) {
-            if !(w[1].cof > w[0].cof && w[1].packing_fraction_mean < w[0].packing_fraction_mean) {
-                return Err(Error::invalid(
-                    "calibration",
-                    format!(
-                        "the table is not monotone: phi {:.4} at cof {} and {:.4} at cof {}; run more seeds or a larger box",
-                        w[0].packing_fraction_mean, w[0].cof, w[1].packing_fraction_mean, w[1].cof
-                    ),
-                ));
-            }
         }
         let (lo, hi) = self.range();
         if phi > hi {
             return Err(Error::invalid(
                 "target",
-                format!("packing fraction {phi:.4} is denser than the densest calibrated packing ({hi:.4} at cof {}); reachable: {lo:.4} to {hi:.4}", pts[0].cof),
+                format!("packing fraction {phi:.4} is denser than the densest calibrated packing ({hi:.4} at cof {:.3}); reachable: {lo:.4} to {hi:.4}", pts[0].0),
             ));
         }
         if phi < lo {
@@ -200,11 +403,10 @@ impl CalibrationTable {
         }
         let k = pts
             .windows(2)
-            .position(|w| phi <= w[0].packing_fraction_mean && phi >= w[1].packing_fraction_mean)
+            .position(|w| phi <= w[0].1 && phi >= w[1].1)
             .unwrap_or(0);
-        let (a, b) = (&pts[k], &pts[k + 1]);
-        let t =
-            (a.packing_fraction_mean - phi) / (a.packing_fraction_mean - b.packing_fraction_mean);
-        Ok(a.cof + t * (b.cof - a.cof))
+        let (a, b) = (pts[k], pts[k + 1]);
+        let t = (a.1 - phi) / (a.1 - b.1);
+        Ok(a.0 + t * (b.0 - a.0))
     }
 }

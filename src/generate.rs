@@ -355,6 +355,8 @@ pub fn summarize(
         shortfalls: g.placement.shortfalls.clone(),
         warnings,
         clinker: None,
+        method_reason: None,
+        packing: None,
         outputs,
         wall_seconds,
     }

@@ -30,6 +30,7 @@ pub mod io;
 pub mod lattice;
 pub mod mix;
 pub mod pack;
+pub mod packed;
 pub mod particle;
 pub mod phase;
 pub mod place;

@@ -112,9 +112,20 @@ fn for_each_slice(
     true
 }
 
-/// Whether every voxel of `shape` at reference `p` is free.
+/// Whether every voxel of `shape` at reference `p` is free (and, in a box walled in z,
+/// inside it: a grain never wraps through a wall).
 #[inline]
 fn fits(ids: &[u32], l: &Lattice, shape: &ZRuns, p: [usize; 3]) -> bool {
+    if l.boundary[2] == crate::lattice::Boundary::Wall {
+        let nz = l.dims[2] as i64;
+        let inside = shape.runs.iter().all(|&[_, _, z0, n]| {
+            let z = p[2] as i64 + z0 as i64;
+            z >= 0 && z + n as i64 <= nz
+        });
+        if !inside {
+            return false;
+        }
+    }
     for_each_slice(l, shape, p, |r| ids[r].iter().all(|&v| v == 0))
 }
 
@@ -175,12 +186,67 @@ pub fn place(
         ));
     }
     let n = lattice.len();
-    let mut ids = vec![0u32; n];
-    let mut vox = vec![0u8; n];
-    let mut particles = Vec::new();
-    let mut shortfalls = Vec::new();
-    let mut next_id = 2u32;
-    let mut solid: u64 = 0;
+    place_onto(
+        Placement {
+            phases: PhaseImage {
+                lattice,
+                voxels: vec![0u8; n],
+            },
+            particles_image: ParticleImage {
+                lattice,
+                ids: vec![0u32; n],
+            },
+            particles: Vec::new(),
+            shortfalls: Vec::new(),
+        },
+        rule,
+        requests,
+        params,
+        target_solid,
+        rng,
+        progress,
+    )
+}
+
+/// RSA of `requests` into the pores of an existing placement (`start`): its grains stay
+/// where they are, new particles get ids above its largest. A box walled in z
+/// ([`Lattice::walled_z`]) is periodic in x and y only: no grain crosses its bottom or
+/// top face. This is how `generate --method pack` adds the fines to a box cut from a
+/// packed bed.
+///
+/// ```
+/// use cempack::{Lattice, grain::Digitisation, place::*};
+/// let mut rng = cempack::rng::stream(1, "doc");
+/// let l = Lattice::walled_z([20, 20, 20], 1.0);
+/// let first = place(l, Digitisation::Genmic, &[ClassRequest { phase: 1, diameter: 9, count: 3 }], &RsaParams::default(), 0.0, &mut rng, &cempack::progress::Silent).unwrap();
+/// let more = place_onto(first, Digitisation::Genmic, &[ClassRequest { phase: 2, diameter: 1, count: 50 }], &RsaParams::default(), 0.0, &mut rng, &cempack::progress::Silent).unwrap();
+/// assert_eq!(more.particles.len(), 53);
+/// assert_eq!(more.phases.voxels.iter().filter(|&&v| v == 2).count(), 50);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn place_onto(
+    start: Placement,
+    rule: Digitisation,
+    requests: &[ClassRequest],
+    params: &RsaParams,
+    target_solid: f64,
+    rng: &mut Rng,
+    progress: &dyn Progress,
+) -> Result<Placement> {
+    if params.dispersion > 2 {
+        return Err(Error::invalid(
+            "dispersion",
+            format!("must be 0, 1 or 2 voxels, got {}", params.dispersion),
+        ));
+    }
+    let lattice = start.phases.lattice;
+    let n = lattice.len();
+    let mut ids = start.particles_image.ids;
+    let mut vox = start.phases.voxels;
+    let mut particles = start.particles;
+    let mut shortfalls = start.shortfalls;
+    let mut next_id = ids.iter().copied().max().unwrap_or(0).max(1) + 1;
+    let mut solid: u64 = ids.iter().filter(|&&v| v != 0).count() as u64;
     let mut order: Vec<&ClassRequest> = requests.iter().filter(|r| r.count > 0).collect();
     order.sort_by_key(|r| std::cmp::Reverse(r.diameter));
     let total: u64 = order.iter().map(|r| r.count as u64).sum();

@@ -96,6 +96,13 @@ pub struct Summary {
     /// surface fractions and S(r) errors per phase and split (formats/clinker-summary.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub clinker: Option<serde_json::Value>,
+    /// Why this method: with `--method auto`, the choice and its reason.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub method_reason: Option<String>,
+    /// With `--method pack`: the table, every engine round, the cut and the fines
+    /// ([`crate::packed::PackReport`], formats/summary-json.md).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub packing: Option<crate::packed::PackReport>,
     /// Files written.
     pub outputs: Vec<String>,
     /// Wall-clock seconds of the run.

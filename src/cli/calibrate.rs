@@ -86,6 +86,7 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
     let mut points = Vec::new();
     let mut digitisation = String::new();
     let mut grains = String::new();
+    let mut last_bed = serde_json::Value::Null;
     for &cof in &cofs {
         let mut runs = Vec::new();
         for k in 0..a.seeds {
@@ -112,6 +113,7 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
                 .unwrap_or("")
                 .to_string();
             grains = bed["grains"]["source"].as_str().unwrap_or("").to_string();
+            last_bed = bed.clone();
             runs.push((
                 seed,
                 bed["packing_fraction_bulk"]
@@ -132,6 +134,11 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
         grains,
         pack_options: options,
         points,
+        grains_key: bed_grains_key(&last_bed),
+        dims: serde_json::from_value(last_bed["box"].clone()).ok(),
+        min_diameter: last_bed["grains"]["min_diameter"]
+            .as_u64()
+            .map(|d| d as u32),
     };
     cempack::io::atomic::write_file(&table_path, |w| {
         serde_json::to_writer_pretty(&mut *w, &table)
@@ -148,4 +155,24 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
         eprintln!("wrote {}", table_path.display());
     }
     Ok(())
+}
+
+/// The grains key of a `bed.json` (its digitisation, resolution and requested classes).
+fn bed_grains_key(bed: &serde_json::Value) -> Option<String> {
+    let rule = cempack::grain::Digitisation::parse(bed["grains"]["digitisation"].as_str()?)?;
+    let classes: Vec<cempack::pack::GrainClass> = bed["grains"]["classes"]
+        .as_array()?
+        .iter()
+        .map(|c| {
+            Some(cempack::pack::GrainClass {
+                size: c["size"].as_u64()? as u32,
+                count: c["requested"].as_u64()? as usize,
+            })
+        })
+        .collect::<Option<_>>()?;
+    Some(cempack::calibrate::grains_key(
+        rule,
+        bed["resolution_um"].as_f64()?,
+        &classes,
+    ))
 }

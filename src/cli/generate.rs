@@ -40,6 +40,12 @@ pub enum IdsArg {
 pub enum MethodArg {
     /// Random sequential addition in a periodic box (genmic's method).
     Rsa,
+    /// The packing engine: cof from a calibration table, a packed bed, the box cut from
+    /// its bulk (periodic in x and y, not in z), fines by RSA.
+    Pack,
+    /// Pack when the target lies inside the calibrated range, RSA below it, an error
+    /// above it (the choice and the reason go into the summary).
+    Auto,
 }
 
 /// Options of `cempack generate`.
@@ -80,6 +86,29 @@ pub struct GenerateArgs {
     /// Placement method.
     #[arg(long, value_enum, default_value_t = MethodArg::Rsa)]
     pub method: MethodArg,
+    /// With --method pack: this friction coefficient, no table and no refinement.
+    #[arg(long, value_name = "C")]
+    pub cof: Option<f64>,
+    /// Calibration table for --method pack/auto (from `cempack calibrate` or a cache)
+    /// [default: the built-in table for the grains, else the cache, else calibrate now].
+    #[arg(long, value_name = "FILE")]
+    pub calibration: Option<PathBuf>,
+    /// Folder of the tables calibrated on the fly [default: $XDG_CACHE_HOME/cempack or
+    /// ~/.cache/cempack].
+    #[arg(long, value_name = "DIR", env = "CEMPACK_CACHE")]
+    #[serde(skip)]
+    pub calibration_cache: Option<PathBuf>,
+    /// Smallest nominal diameter (voxels) the engine packs; smaller grains and the
+    /// one-voxel fines are added by RSA into the pores of the cut box.
+    #[arg(long, value_name = "D", default_value_t = 5)]
+    pub pack_min_diameter: u32,
+    /// Largest accepted distance of the achieved solid fraction from the target
+    /// (--method pack); further, cof is refined on fresh runs.
+    #[arg(long, value_name = "T", default_value_t = 0.005)]
+    pub tolerance: f64,
+    /// Most packing runs of one --method pack generation (the first included).
+    #[arg(long, value_name = "N", default_value_t = 4)]
+    pub pack_rounds: u32,
     /// Minimum gap between particles in voxels (0-2).
     #[arg(long, value_name = "VOXELS", default_value_t = 0)]
     pub dispersion: u32,
@@ -422,7 +451,10 @@ pub fn execute(
         None
     };
     out.check()?;
-    let mut g = generate::run(&job, progress)?;
+    let (mut g, method_reason, packing) = match a.method {
+        MethodArg::Rsa => (generate::run(&job, progress)?, None, None),
+        MethodArg::Pack | MethodArg::Auto => pack_or_auto(a, &job, progress)?,
+    };
     let clinker_report = match &clinker {
         Some(data) => Some(cempack::clinker::distribute_with_particles(
             &mut g.placement.phases,
@@ -485,8 +517,117 @@ pub fn execute(
     }
     let mut summary = generate::summarize(&g, config, paths, start.elapsed().as_secs_f64());
     summary.clinker = clinker_report.map(|r| serde_json::to_value(r).unwrap_or_default());
+    if let Some(p) = &packing {
+        summary.method = "pack".into();
+        summary.warnings.push(format!(
+            "z is not periodic: the box was cut from z = {} to {} of a bed walled at the bottom and top (x and y are periodic)",
+            p.cut_z[0], p.cut_z[1]
+        ));
+        let miss = (summary.solid_fraction - p.solid_fraction_target).abs();
+        if miss > p.tolerance && p.table.is_none() {
+            summary.warnings.push(format!(
+                "the achieved solid fraction {:.4} is {miss:.4} from the target {:.4} at the given --cof {}",
+                summary.solid_fraction, p.solid_fraction_target, p.cof_used
+            ));
+        } else if miss > p.tolerance {
+            summary.warnings.push(format!(
+                "the achieved solid fraction {:.4} is {miss:.4} from the target {:.4} after {} packing runs (tolerance {}); allow more with --pack-rounds",
+                summary.solid_fraction, p.solid_fraction_target, p.rounds.len(), p.tolerance
+            ));
+        }
+    }
+    summary.method_reason = method_reason;
+    summary.packing = packing;
     generate::write_summary(&out.paths()[3], &summary)?;
     Ok(summary)
+}
+
+/// The folder of tables calibrated on the fly: `--calibration-cache` (or
+/// `CEMPACK_CACHE`), else `$XDG_CACHE_HOME/cempack`, else `~/.cache/cempack`, else
+/// `OUT/.cempack-cache`.
+fn cache_dir(a: &GenerateArgs) -> PathBuf {
+    if let Some(d) = &a.calibration_cache {
+        return d.clone();
+    }
+    if let Some(x) = std::env::var_os("XDG_CACHE_HOME").filter(|x| !x.is_empty()) {
+        return PathBuf::from(x).join("cempack");
+    }
+    if let Some(h) = std::env::var_os("HOME").filter(|x| !x.is_empty()) {
+        return PathBuf::from(h).join(".cache").join("cempack");
+    }
+    a.out.join(".cempack-cache")
+}
+
+/// `--method pack` or `auto`: find (or make) the table, choose, pack.
+fn pack_or_auto(
+    a: &GenerateArgs,
+    job: &Job,
+    progress: &dyn cempack::progress::Progress,
+) -> anyhow::Result<(
+    generate::Generated,
+    Option<String>,
+    Option<cempack::packed::PackReport>,
+)> {
+    use cempack::packed::{self, CofSource, PackMethod, TableOrigin};
+    if !(a.tolerance.is_finite() && a.tolerance > 0.0) {
+        bail!(
+            "invalid --tolerance {}: must be a positive number",
+            a.tolerance
+        );
+    }
+    if a.pack_rounds == 0 {
+        bail!("--pack-rounds must be at least 1");
+    }
+    let mut m = PackMethod::new(CofSource::Fixed(0.0));
+    m.min_diameter = a.pack_min_diameter;
+    m.tolerance = a.tolerance;
+    m.max_rounds = a.pack_rounds;
+    if let Some(c) = a.cof {
+        if a.method == MethodArg::Auto {
+            bail!("--cof fixes the packing: use it with --method pack");
+        }
+        if !(c.is_finite() && c >= 0.0) {
+            bail!("invalid --cof {c}: must be a non-negative number");
+        }
+        m.cof = CofSource::Fixed(c);
+        let (g, r) = packed::run(job, &m, format!("pack at the given cof {c}"), progress)?;
+        return Ok((g, Some(r.method_reason.clone()), Some(r)));
+    }
+    let cache = cache_dir(a);
+    let (table, origin) = match packed::find_table(job, &m, a.calibration.as_deref(), Some(&cache))?
+    {
+        Some(found) => found,
+        None => {
+            if !a.quiet {
+                eprintln!(
+                    "no calibration table for these grains: calibrating the engine now ({} runs on a {}x{} bed; cached in {})",
+                    packed::CALIBRATION_COFS.len(),
+                    job.lattice.dims[0],
+                    job.lattice.dims[1],
+                    cache.display()
+                );
+            }
+            let t = packed::calibrate_for(job, &m, &a.psd.label(), &packed::CALIBRATION_SEEDS)?;
+            let p = packed::store_table(job, &m, &t, &cache)?;
+            (t, TableOrigin::Calibrated(p))
+        }
+    };
+    let reason = if a.method == MethodArg::Auto {
+        let (pack, why) = packed::choose(job, &table, m.min_diameter)?;
+        if !pack {
+            return Ok((
+                generate::run(job, progress)?,
+                Some(format!("{why} (table: {origin})")),
+                None,
+            ));
+        }
+        format!("{why} (table: {origin})")
+    } else {
+        format!("pack (table: {origin})")
+    };
+    m.cof = CofSource::Table(Box::new(table), origin.to_string());
+    let (g, r) = packed::run(job, &m, reason.clone(), progress)?;
+    Ok((g, Some(reason), Some(r)))
 }
 
 pub fn run(a: GenerateArgs) -> anyhow::Result<()> {

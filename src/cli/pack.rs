@@ -45,6 +45,12 @@ pub struct PackArgs {
     /// Number of grains (mono-sized only).
     #[arg(long, value_name = "N", conflicts_with = "bed_height")]
     pub count: Option<usize>,
+    /// Leave the PSD's grains below this nominal diameter (voxels) out of the bed; their
+    /// volume is reported as `grains.excluded_voxels` (`generate --method pack` adds
+    /// them by RSA into the pores of the cut box). Default 2: only one-voxel fines
+    /// are left out.
+    #[arg(long, value_name = "D", default_value_t = 2)]
+    pub min_diameter: u32,
     /// Grains for a bed about this many voxels tall (at phi ~ 0.6).
     #[arg(long, value_name = "H")]
     pub bed_height: Option<usize>,
@@ -116,7 +122,9 @@ struct Grains {
     source: String,
     digitisation: &'static str,
     classes: Vec<cempack::pack::ClassCount>,
-    fines_dropped_voxels: u64,
+    /// Voxels of the PSD's grains below `--min-diameter` (one-voxel fines at least).
+    excluded_voxels: u64,
+    min_diameter: u32,
 }
 
 #[derive(Serialize)]
@@ -243,7 +251,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         let plan = cempack::psd::plan_counts(&with_d, rule, target, &lib);
         let mut out = Vec::new();
         for c in plan {
-            if c.size == 0 {
+            if c.size == 0 || c.diameter < a.min_diameter {
                 fines_dropped += c.count as u64 * c.voxels_each as u64;
             } else if c.count > 0 {
                 out.push(GrainClass {
@@ -352,7 +360,8 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
             source,
             digitisation: rule.name(),
             classes: result.classes.clone(),
-            fines_dropped_voxels: fines_dropped,
+            excluded_voxels: fines_dropped,
+            min_diameter: a.min_diameter.max(2),
         },
         iterations: result.iterations,
         stop_reason: result.stop_reason,

@@ -1,0 +1,68 @@
+//! Remake the built-in calibration tables of `src/tables/` (the ones `generate --method
+//! pack|auto` uses without calibrating): the default 100^3 box at 1 um/voxel, the
+//! default pack-method settings, the cofs of `cempack::packed::CALIBRATION_COFS`, two
+//! seeds each.
+//!
+//! `cargo run --release --example builtin_tables -- [NAME ...]` (default: all four)
+//! writes `src/tables/NAME.json`; then rebuild. Takes ~1 CPU-minute per run for the
+//! cements (14 runs each, on all cores), a few seconds per run for mono-r9.
+
+use cempack::generate::{example_job, Job};
+use cempack::grain::Digitisation;
+use cempack::packed::{calibrate_for, CofSource, PackMethod};
+
+fn job(name: &str) -> (Job, String) {
+    let mut job = example_job([100, 100, 100], 0.4);
+    job.max_diameter_um = None;
+    match name {
+        "mono-r9" => {
+            job.digitisation = Digitisation::Paper;
+            job.phases[0].psd = cempack::psd::PsdModel::Mono { diameter_um: 18.0 }
+                .to_psd(1.0, 400.0)
+                .expect("mono PSD");
+            job.phases[0].psd_label = "mono".into();
+            (
+                job,
+                "mono-sized r = 9 (paper rule, d = 18 voxels), 100x100 bed".into(),
+            )
+        }
+        cement => {
+            job.phases[0].psd = cempack::psd::builtin(cement).expect("built-in PSD");
+            job.phases[0].psd_label = cement.into();
+            (job, format!("{cement} at 1 um/voxel, 100x100 bed"))
+        }
+    }
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let names: Vec<String> = if args.is_empty() {
+        cempack::calibrate::builtin_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
+    } else {
+        args
+    };
+    let m = PackMethod::new(CofSource::Fixed(0.0));
+    for name in names {
+        let (job, label) = job(&name);
+        let t0 = std::time::Instant::now();
+        let t = calibrate_for(&job, &m, &label, &[1, 2]).expect("calibration");
+        let path = format!("{}/src/tables/{name}.json", env!("CARGO_MANIFEST_DIR"));
+        let mut text = serde_json::to_string_pretty(&t).expect("json");
+        text.push('\n');
+        std::fs::write(&path, text).expect("write table");
+        eprintln!("{name}: {:.0} s", t0.elapsed().as_secs_f64());
+        for p in &t.points {
+            eprintln!(
+                "  cof {:>4}: phi {:.4} +- {:.4} {:?} {:?}",
+                p.cof,
+                p.packing_fraction_mean,
+                p.packing_fraction_std,
+                p.iterations,
+                p.stop_reasons
+            );
+        }
+    }
+}

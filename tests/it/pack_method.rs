@@ -1,0 +1,318 @@
+//! `generate --method pack|auto`: a target reached through the calibrated cof, the box
+//! cut from the bulk of a packed bed, the fines added by RSA, every fall-back and error.
+
+use crate::common::{cempack, scratch, stderr};
+use serde_json::Value;
+use std::path::Path;
+
+/// The mono-sized r = 9 grains of the built-in table (paper rule, d = 18 voxels).
+const MONO_R9: [&str; 6] = [
+    "--psd-model",
+    "mono",
+    "--diameter-um",
+    "18",
+    "--digitisation",
+    "paper",
+];
+
+fn generate(out: &Path, extra: &[&str]) -> std::process::Output {
+    let mut args = vec!["generate", "--out", out.to_str().unwrap(), "--quiet"];
+    args.extend_from_slice(extra);
+    cempack(&args)
+}
+
+fn summary(out: &Path) -> Value {
+    serde_json::from_slice(&std::fs::read(out.join("microstructure.json")).unwrap()).unwrap()
+}
+
+/// Solid voxels of the written image and the particle ids it holds, read back from the files.
+fn solid_of_files(out: &Path) -> (f64, usize) {
+    let (_, img) =
+        cempack::io::vcctl::read_img_file(&out.join("microstructure.img"), None).unwrap();
+    let (_, pimg) =
+        cempack::io::vcctl::read_pimg_file(&out.join("microstructure.pimg"), None).unwrap();
+    let solid = img.voxels.iter().filter(|&&v| v != 0).count();
+    for (v, id) in img.voxels.iter().zip(&pimg.ids) {
+        assert_eq!(*v != 0, *id != 0, "phase and particle images disagree");
+    }
+    (
+        solid as f64 / img.voxels.len() as f64,
+        pimg.max_id() as usize,
+    )
+}
+
+#[test]
+fn builtin_mono_table_reaches_three_targets() {
+    let cache = scratch("pm-cache-unused");
+    for (k, target) in [0.45, 0.52, 0.58].into_iter().enumerate() {
+        let out = scratch(&format!("pm-mono-{k}"));
+        let t = target.to_string();
+        let mut args = vec![
+            "--method",
+            "pack",
+            "--size",
+            "80",
+            "--solid-fraction",
+            &t,
+            "--calibration-cache",
+            cache.to_str().unwrap(),
+        ];
+        args.extend_from_slice(&MONO_R9);
+        let o = generate(&out, &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let s = summary(&out);
+        assert_eq!(s["method"], "pack");
+        let p = &s["packing"];
+        assert_eq!(p["table"], "built-in mono-r9", "{p}");
+        assert_eq!(p["z_periodic"], false);
+        let achieved = s["solid_fraction"].as_f64().unwrap();
+        // Small box: a looser bound than the 0.005 of the full-size benchmark.
+        assert!(
+            (achieved - target).abs() <= 0.01,
+            "target {target}, achieved {achieved}: {p}"
+        );
+        let (from_files, _) = solid_of_files(&out);
+        assert!((from_files - achieved).abs() < 1e-12);
+        // The cut lies inside the bed, the margin kept from the floor and the top.
+        let margin = p["margin_voxels"].as_u64().unwrap();
+        let cut = p["cut_z"].as_array().unwrap();
+        let (z0, z1) = (cut[0].as_u64().unwrap(), cut[1].as_u64().unwrap());
+        assert_eq!(z1 - z0, 80);
+        assert!(z0 >= margin && z1 + margin <= p["bed_top"].as_u64().unwrap());
+        assert!(margin >= 36, "two diameters at least: {margin}");
+        // Every round is recorded and the delivered one is the nearest.
+        let rounds = p["rounds"].as_array().unwrap();
+        let best = rounds
+            .iter()
+            .map(|r| (r["solid_fraction"].as_f64().unwrap() - target).abs())
+            .fold(f64::INFINITY, f64::min);
+        assert!((achieved - target).abs() <= best + 1e-12);
+        assert!(s["warnings"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .any(|w| w.as_str().unwrap().contains("z is not periodic")));
+    }
+    assert!(
+        std::fs::read_dir(&cache).unwrap().next().is_none(),
+        "a built-in table needs no cache"
+    );
+}
+
+#[test]
+fn auto_uses_rsa_below_the_range_and_refuses_above_it() {
+    let cache = scratch("pm-auto-cache");
+    let out = scratch("pm-auto-rsa");
+    let mut args = vec![
+        "--method",
+        "auto",
+        "--size",
+        "80",
+        "--solid-fraction",
+        "0.2",
+        "--calibration-cache",
+        cache.to_str().unwrap(),
+    ];
+    args.extend_from_slice(&MONO_R9);
+    let o = generate(&out, &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&out);
+    assert_eq!(s["method"], "rsa");
+    let why = s["method_reason"].as_str().unwrap();
+    assert!(why.contains("RSA") && why.contains("loosest"), "{why}");
+    assert!(s.get("packing").is_none());
+    assert!((s["solid_fraction"].as_f64().unwrap() - 0.2).abs() < 1e-3);
+
+    let out = scratch("pm-auto-dense");
+    let mut args = vec![
+        "--method",
+        "auto",
+        "--size",
+        "80",
+        "--porosity",
+        "0.25",
+        "--calibration-cache",
+        cache.to_str().unwrap(),
+    ];
+    args.extend_from_slice(&MONO_R9);
+    let o = generate(&out, &args);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("denser than the densest calibrated packing") && e.contains("reachable"),
+        "{e}"
+    );
+    assert!(!out.join("microstructure.img").exists());
+
+    // --method pack refuses a target beyond the table the same way.
+    let mut args = vec![
+        "--method",
+        "pack",
+        "--size",
+        "80",
+        "--porosity",
+        "0.25",
+        "--calibration-cache",
+        cache.to_str().unwrap(),
+    ];
+    args.extend_from_slice(&MONO_R9);
+    let o = generate(&out, &args);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("denser than the densest"),
+        "{}",
+        stderr(&o)
+    );
+}
+
+#[test]
+fn a_psd_without_a_table_is_calibrated_once_and_cached() {
+    let cache = scratch("pm-fly-cache");
+    let grains = [
+        "--psd-model",
+        "mono",
+        "--diameter-um",
+        "8",
+        "--digitisation",
+        "paper",
+        "--size",
+        "40",
+    ];
+    let run = |name: &str, target: &str| {
+        let out = scratch(name);
+        let mut args = vec![
+            "--method",
+            "pack",
+            "--solid-fraction",
+            target,
+            "--calibration-cache",
+            cache.to_str().unwrap(),
+        ];
+        args.extend_from_slice(&grains);
+        let o = generate(&out, &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        summary(&out)
+    };
+    let first = run("pm-fly-1", "0.5");
+    let table = first["packing"]["table"].as_str().unwrap().to_string();
+    assert!(table.starts_with("calibrated now, cached at "), "{table}");
+    let files: Vec<_> = std::fs::read_dir(&cache).unwrap().collect();
+    assert_eq!(files.len(), 1);
+    let t = cempack::packed::read_table(&files[0].as_ref().unwrap().path()).unwrap();
+    t.check_current("paper").unwrap();
+    assert_eq!(t.points.len(), cempack::packed::CALIBRATION_COFS.len());
+    let second = run("pm-fly-2", "0.45");
+    assert!(
+        second["packing"]["table"]
+            .as_str()
+            .unwrap()
+            .starts_with("cached "),
+        "{}",
+        second["packing"]
+    );
+    for (s, target) in [(&first, 0.5), (&second, 0.45)] {
+        let a = s["solid_fraction"].as_f64().unwrap();
+        assert!(
+            (a - target).abs() <= 0.015,
+            "{target} {a}: {}",
+            s["packing"]
+        );
+    }
+}
+
+#[test]
+fn calibration_file_is_used_and_a_stale_or_broken_one_is_refused() {
+    let dir = scratch("pm-file");
+    let mut t = cempack::calibrate::builtin("mono-r9").unwrap();
+    let good = dir.join("good.json");
+    std::fs::write(&good, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
+    let out = dir.join("out");
+    let mut args = vec![
+        "--method",
+        "pack",
+        "--size",
+        "80",
+        "--solid-fraction",
+        "0.5",
+        "--calibration",
+        good.to_str().unwrap(),
+    ];
+    args.extend_from_slice(&MONO_R9);
+    let o = generate(&out, &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        summary(&out)["packing"]["table"],
+        format!("file {}", good.display())
+    );
+
+    t.engine = "cempack-engine r0".into();
+    let stale = dir.join("stale.json");
+    std::fs::write(&stale, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
+    args[7] = stale.to_str().unwrap();
+    let o = generate(&dir.join("out2"), &args);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("stale") && e.contains("stale.json"), "{e}");
+
+    let broken = dir.join("broken.json");
+    std::fs::write(
+        &broken,
+        "{\n  \"schema_version\": 1,\n  \"points\": [oops]\n}\n",
+    )
+    .unwrap();
+    args[7] = broken.to_str().unwrap();
+    let o = generate(&dir.join("out3"), &args);
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(e.contains("broken.json") && e.contains("line 3"), "{e}");
+}
+
+#[test]
+fn pack_method_is_the_same_for_any_thread_count() {
+    let mut outs = Vec::new();
+    for threads in ["1", "2"] {
+        let out = scratch(&format!("pm-threads-{threads}"));
+        let mut args = vec![
+            "--method",
+            "pack",
+            "--cof",
+            "0.7",
+            "--size",
+            "60",
+            "--solid-fraction",
+            "0.5",
+            "--threads",
+            threads,
+        ];
+        args.extend_from_slice(&MONO_R9);
+        let o = generate(&out, &args);
+        assert!(o.status.success(), "{}", stderr(&o));
+        outs.push(out);
+    }
+    for f in [
+        "microstructure.img",
+        "microstructure.pimg",
+        "microstructure.particles.csv",
+    ] {
+        assert_eq!(
+            std::fs::read(outs[0].join(f)).unwrap(),
+            std::fs::read(outs[1].join(f)).unwrap(),
+            "{f}"
+        );
+    }
+    let s = summary(&outs[0]);
+    assert_eq!(s["packing"]["rounds"].as_array().unwrap().len(), 1);
+    assert_eq!(s["packing"]["cof_used"], 0.7);
+    // The fines are counted in the target: packed voxels in the box plus fines = solid.
+    let n = 60.0f64.powi(3);
+    let packed = s["packing"]["rounds"][0]["packed_fraction"]
+        .as_f64()
+        .unwrap()
+        * n;
+    let fines = s["packing"]["fines_voxels"].as_f64().unwrap();
+    let solid = s["solid_fraction"].as_f64().unwrap() * n;
+    assert!(
+        (packed + fines - solid).abs() < 0.5,
+        "{packed} + {fines} != {solid}"
+    );
+}
