@@ -14,6 +14,7 @@ mod pack;
 pub mod progress;
 pub mod psd_args;
 mod render;
+mod reproduce;
 
 /// cempack: initial microstructures of fresh cement paste for VCCTL/CEMHYD3D,
 /// THAMES and lattice-Boltzmann codes.
@@ -43,6 +44,9 @@ enum Command {
     Distribute(distribute::DistributeArgs),
     /// Draw PNG slices (xy, xz, yz) with a phase legend and SVG plots of an image.
     Render(render::RenderArgs),
+    /// Rerun reduced (or with --full, the paper's) versions of the paper's studies and
+    /// print a Markdown table of the results beside the paper's values.
+    ReproducePaper(reproduce::ReproduceArgs),
 }
 
 /// Run the parsed command.
@@ -56,5 +60,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Pack(a) => pack::run(*a),
         Command::Distribute(a) => distribute::run(a),
         Command::Render(a) => render::run(a),
+        Command::ReproducePaper(a) => reproduce::run(a),
     }
 }

@@ -316,3 +316,49 @@ fn pack_method_is_the_same_for_any_thread_count() {
         "{packed} + {fines} != {solid}"
     );
 }
+
+#[test]
+fn reproduce_paper_tiny_runs_every_study() {
+    let out = scratch("reproduce-tiny");
+    let o = cempack(&[
+        "reproduce-paper",
+        "--scale",
+        "tiny",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let md = std::fs::read_to_string(out.join("reproduce-paper.md")).unwrap();
+    assert_eq!(String::from_utf8_lossy(&o.stdout), md);
+    for study in [
+        "Fig. 7",
+        "Fig. 8",
+        "Fig. 5",
+        "Fig. 6",
+        "Fig. 9",
+        "Wall effect",
+    ] {
+        assert!(
+            md.contains(&format!("| {study} |")),
+            "{study} missing:\n{md}"
+        );
+    }
+    let rows: Vec<Value> =
+        serde_json::from_slice(&std::fs::read(out.join("reproduce-paper.json")).unwrap()).unwrap();
+    let phi = |case: &str| {
+        rows.iter()
+            .find(|r| r["case"].as_str().unwrap().starts_with(case))
+            .and_then(|r| r["phi_bulk"].as_f64())
+            .unwrap_or_else(|| panic!("{case}"))
+    };
+    // The paper's ordering holds even at this size: phi falls with cof, RSA is loosest
+    // of the dense runs and below 0.45.
+    assert!(phi("cof 0,") > phi("cof 0.7,") && phi("cof 0.7,") > phi("cof 2,"));
+    assert!(phi("RSA only") < 0.45 && phi("RSA only") < phi("cof 0,"));
+    assert_eq!(
+        rows.iter().filter(|r| r["study"] == "Fig. 7").count(),
+        5,
+        "one row per cof"
+    );
+}

@@ -1,0 +1,453 @@
+//! `cempack reproduce-paper`: reduced-but-faithful versions of the paper's studies, one
+//! Markdown table beside the paper's values (and the same rows as JSON).
+//!
+//! Studies (paper section): Fig. 7 phi and Z vs cof (3.3), Fig. 8 with and without the
+//! contact step (3.4), Fig. 5 phi vs L/d (3.2), Fig. 6 REV size (3.2), Fig. 9 log-normal
+//! and Weibull PSDs of increasing spread (3.5), the wall-effect thickness (3.4). Every run
+//! is independent and seeded, so the runs go in parallel and the table is the same for
+//! any thread count.
+
+use anyhow::Context;
+use cempack::analysis;
+use cempack::generate::example_job;
+use cempack::grain::Digitisation;
+use cempack::pack::{self, BedSpec, GrainClass, Mode, PackParams};
+use cempack::psd::PsdModel;
+use clap::{Args, ValueEnum};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::PathBuf;
+
+/// How big the studies are.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Scale {
+    /// r = 3 spheres in small boxes: a smoke test of every study (seconds).
+    Tiny,
+    /// r = 9 spheres with L/d = 11, PSD beds 100x100 (about 10 minutes on 2 cores).
+    Reduced,
+    /// The paper's sizes: 6000 spheres r = 9 in 400x400x2300, L/d up to 25, PSD beds
+    /// with L/d = 20, three seeds (hours).
+    Full,
+}
+
+/// Options of `cempack reproduce-paper`.
+#[derive(Debug, Args)]
+pub struct ReproduceArgs {
+    /// Size of the studies.
+    #[arg(long, value_enum, default_value = "reduced")]
+    pub scale: Scale,
+    /// The paper's sizes (the same as --scale full).
+    #[arg(long)]
+    pub full: bool,
+    /// Output folder: reproduce-paper.md and reproduce-paper.json.
+    #[arg(long, value_name = "DIR", default_value = "reproduce-paper")]
+    pub out: PathBuf,
+    /// Master seed (run k of a study uses seed + k).
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Worker threads for the independent runs [default: all cores].
+    #[arg(long)]
+    pub threads: Option<usize>,
+    /// No progress lines on stderr.
+    #[arg(long, short)]
+    pub quiet: bool,
+}
+
+/// One row of the table.
+#[derive(Debug, Clone, Serialize)]
+struct Row {
+    study: &'static str,
+    case: String,
+    phi_bulk: Option<f64>,
+    coordination: Option<f64>,
+    value: Option<String>,
+    paper: String,
+    iterations: Option<u64>,
+    stop: Option<String>,
+    seconds: f64,
+}
+
+/// What one run is.
+#[derive(Debug, Clone)]
+struct RunSpec {
+    study: &'static str,
+    case: String,
+    paper: String,
+    spec: BedSpec,
+    params: PackParams,
+    /// Also measure the REV and the wall effect of this bed.
+    rev_and_wall: bool,
+}
+
+struct Sizes {
+    radius: u32,
+    fig7_l: usize,
+    fig7_count: usize,
+    fig7_lz: Option<usize>,
+    cap: u64,
+    seeds: u64,
+    fig5_ld: Vec<usize>,
+    psd_l: usize,
+    psd_median_um: f64,
+    sigmas: Vec<f64>,
+    weibull_n: Vec<f64>,
+    psd_cofs: Vec<f64>,
+}
+
+fn sizes(scale: Scale) -> Sizes {
+    match scale {
+        Scale::Tiny => Sizes {
+            radius: 3,
+            fig7_l: 30,
+            fig7_count: 260,
+            fig7_lz: None,
+            cap: 1500,
+            seeds: 1,
+            fig5_ld: vec![3, 5],
+            psd_l: 30,
+            psd_median_um: 5.0,
+            sigmas: vec![0.1, 0.3],
+            weibull_n: vec![4.0],
+            psd_cofs: vec![0.0],
+        },
+        Scale::Reduced => Sizes {
+            radius: 9,
+            fig7_l: 200,
+            fig7_count: 1400,
+            fig7_lz: None,
+            cap: 8000,
+            seeds: 1,
+            fig5_ld: vec![5, 10, 15],
+            psd_l: 100,
+            psd_median_um: 16.0,
+            sigmas: vec![0.1, 0.25, 0.45],
+            weibull_n: vec![4.0, 2.5, 1.5],
+            psd_cofs: vec![0.0],
+        },
+        Scale::Full => Sizes {
+            radius: 9,
+            fig7_l: 400,
+            fig7_count: 6000,
+            fig7_lz: Some(2300),
+            cap: 12000,
+            seeds: 3,
+            fig5_ld: vec![5, 10, 15, 20, 25],
+            psd_l: 320,
+            psd_median_um: 16.0,
+            sigmas: vec![0.1, 0.25, 0.45, 0.65],
+            weibull_n: vec![4.0, 2.5, 1.5, 1.2],
+            psd_cofs: vec![0.0, 0.7],
+        },
+    }
+}
+
+/// A mono-sized bed of radius `r` (paper rule), `l x l`, `count` grains, the RSA cloud at
+/// a solid fraction of 0.05 (as `cempack pack`).
+fn mono_spec(r: u32, l: usize, count: usize, lz: Option<usize>) -> BedSpec {
+    let lib = cempack::GrainLibrary::new();
+    let v = lib.volume(Digitisation::Paper, r) as f64;
+    let lz = lz.unwrap_or(((count as f64 * v) / (l * l) as f64 / 0.05).ceil() as usize);
+    BedSpec {
+        dims: [l, l, lz],
+        resolution_um: 1.0,
+        digitisation: Digitisation::Paper,
+        classes: vec![GrainClass { size: r, count }],
+    }
+}
+
+/// Grains for a mono bed about 10 diameters tall at phi 0.6.
+fn mono_count(r: u32, l: usize) -> usize {
+    let lib = cempack::GrainLibrary::new();
+    let v = lib.volume(Digitisation::Paper, r) as f64;
+    ((l * l) as f64 * 20.0 * r as f64 * 0.6 / v).round() as usize
+}
+
+/// A polydisperse bed (genmic rule, 1 um/voxel, every class of 2 voxels and more; the
+/// tail beyond 0.6 L folded in), `l x l` and about 10 volume-mean diameters tall.
+fn psd_spec(model: PsdModel, l: usize) -> anyhow::Result<BedSpec> {
+    let mut job = example_job([l, l, l], 0.4);
+    job.max_diameter_um = Some((0.6 * l as f64).floor());
+    job.phases[0].psd = model.to_psd(1.0, 400.0)?;
+    job.target = cempack::mix::Target::SolidFraction(0.5);
+    let b = cempack::packed::bed_for(&job, 2, 0.0, 1)?;
+    Ok(b.spec)
+}
+
+fn base_params(seed: u64, cap: u64) -> PackParams {
+    let mut p = PackParams {
+        seed,
+        ..PackParams::default()
+    };
+    p.stop.max_iterations = cap;
+    p
+}
+
+fn plan(s: &Sizes, seed: u64) -> anyhow::Result<Vec<RunSpec>> {
+    let mut runs = Vec::new();
+    let r = s.radius;
+    let d = 2 * r;
+    let paper7 = |cof: f64| match cof {
+        c if c == 0.0 => "0.64, Z 6.4",
+        c if c == 0.7 => "0.55, Z 4.7",
+        _ => "falls with cof",
+    };
+    for k in 0..s.seeds {
+        for cof in [0.0, 0.3, 0.7, 1.0, 2.0] {
+            let mut p = base_params(seed + k, s.cap);
+            p.cof = cof;
+            runs.push(RunSpec {
+                study: "Fig. 7",
+                case: format!("cof {cof}, seed {}", seed + k),
+                paper: paper7(cof).into(),
+                spec: mono_spec(r, s.fig7_l, s.fig7_count, s.fig7_lz),
+                params: p,
+                rev_and_wall: cof == 0.0 && k == 0,
+            });
+        }
+        let mut p = base_params(seed + k, s.cap);
+        p.mode = Mode::Gravity;
+        runs.push(RunSpec {
+            study: "Fig. 8",
+            case: format!("without contact (gravity mode), seed {}", seed + k),
+            paper: "below the contact run".into(),
+            spec: mono_spec(r, s.fig7_l, s.fig7_count, s.fig7_lz),
+            params: p,
+            rev_and_wall: false,
+        });
+        let mut p = base_params(seed + k, s.cap);
+        p.mode = Mode::Rsa;
+        p.rsa_tries = 20_000;
+        let rsa_count = mono_count(r, s.fig7_l) * 2;
+        runs.push(RunSpec {
+            study: "Fig. 8",
+            case: format!("RSA only, seed {}", seed + k),
+            paper: "~0.4".into(),
+            spec: mono_spec(r, s.fig7_l, rsa_count, Some(10 * d as usize)),
+            params: p,
+            rev_and_wall: false,
+        });
+    }
+    for &ld in &s.fig5_ld {
+        let l = ld * d as usize;
+        runs.push(RunSpec {
+            study: "Fig. 5",
+            case: format!("L/d {ld} (L = {l}), cof 0"),
+            paper: "~0.64 for L/d > 20".into(),
+            spec: mono_spec(r, l, mono_count(r, l), None),
+            params: base_params(seed, s.cap),
+            rev_and_wall: false,
+        });
+    }
+    for &cof in &s.psd_cofs {
+        for &sigma in &s.sigmas {
+            let mut p = base_params(seed, s.cap);
+            p.cof = cof;
+            runs.push(RunSpec {
+                study: "Fig. 9",
+                case: format!(
+                    "log-normal, median {} um, sd {sigma}, cof {cof}",
+                    s.psd_median_um
+                ),
+                paper: "rises with sd above 0.1".into(),
+                spec: psd_spec(
+                    PsdModel::LogNormal {
+                        median_um: s.psd_median_um,
+                        sigma,
+                    },
+                    s.psd_l,
+                )?,
+                params: p,
+                rev_and_wall: false,
+            });
+        }
+        for &n in &s.weibull_n {
+            let mut p = base_params(seed, s.cap);
+            p.cof = cof;
+            // x0 so that the volume-median diameter is the log-normal's.
+            let x0 = s.psd_median_um / std::f64::consts::LN_2.powf(1.0 / n);
+            runs.push(RunSpec {
+                study: "Fig. 9",
+                case: format!("Weibull, median {} um, n {n}, cof {cof}", s.psd_median_um),
+                paper: "rises with spread".into(),
+                spec: psd_spec(PsdModel::RosinRammler { x0_um: x0, n }, s.psd_l)?,
+                params: p,
+                rev_and_wall: false,
+            });
+        }
+    }
+    Ok(runs)
+}
+
+fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
+    let t0 = std::time::Instant::now();
+    let r = pack::run(&run.params, &run.spec, &cempack::progress::Silent)
+        .with_context(|| format!("{} {}", run.study, run.case))?;
+    let secs = t0.elapsed().as_secs_f64();
+    let m = &r.measures;
+    let stop = format!("{:?}", r.stop_reason);
+    let mut rows = vec![Row {
+        study: run.study,
+        case: format!(
+            "{} ({} grains, box {}x{})",
+            run.case,
+            r.particles.len(),
+            r.dims[0],
+            r.dims[1]
+        ),
+        phi_bulk: Some(m.packing_fraction_bulk),
+        coordination: Some(m.coordination_mean),
+        value: Some(format!("deep phi {:.4}", m.packing_fraction_deep)),
+        paper: run.paper.clone(),
+        iterations: Some(r.iterations),
+        stop: Some(stop),
+        seconds: secs,
+    }];
+    if run.rev_and_wall {
+        let (img, _) = r.bed_images();
+        let w = &m.bulk_window;
+        let [nx, ny, _] = img.lattice.dims;
+        let region = [[0, nx], [0, ny], [w.z0, w.z1]];
+        let extent = nx.min(ny).min(w.z1.saturating_sub(w.z0));
+        let step = (extent / 12).max(2);
+        let sizes: Vec<usize> = (1..=12)
+            .map(|k| k * step)
+            .filter(|&l| l <= extent)
+            .collect();
+        let rev = analysis::rev::rev(&img, &sizes, region, analysis::rev::PAPER_CRITERION);
+        rows.push(Row {
+            study: "Fig. 6",
+            case: format!(
+                "REV of the cof-0 bed's bulk ({}x{}x{}), 8 corner cubes per size",
+                nx,
+                ny,
+                w.z1 - w.z0
+            ),
+            phi_bulk: None,
+            coordination: None,
+            value: Some(match rev.rev_size {
+                Some(l) => format!("REV {l}^3 (chi^2 < 0.03 %)"),
+                None => format!("no size up to {extent} meets chi^2 < 0.03 %"),
+            }),
+            paper: "140^3 (universal); RSA 80-140".into(),
+            iterations: None,
+            stop: None,
+            seconds: 0.0,
+        });
+        let porosity: Vec<f64> = m.profile.iter().map(|s| 1.0 - s).collect();
+        let wall = analysis::profile::wall_effect(&porosity, 2, 0.02, 3, 1.0);
+        rows.push(Row {
+            study: "Wall effect",
+            case: "thickness above the floor of the cof-0 bed (porosity > bulk + 0.02, 3-slice smoothing)".into(),
+            phi_bulk: None,
+            coordination: None,
+            value: Some(match wall.thickness_low {
+                Some(t) => format!("{t} um ({:.1} d)", t as f64 / (2 * run.spec.classes[0].size) as f64),
+                None => "not resolved".into(),
+            }),
+            paper: "20 um (r = 9 lu)".into(),
+            iterations: None,
+            stop: None,
+            seconds: 0.0,
+        });
+    }
+    Ok(rows)
+}
+
+fn fmt_opt(v: Option<f64>, digits: usize) -> String {
+    v.map(|x| format!("{x:.digits$}"))
+        .unwrap_or_else(|| "-".into())
+}
+
+pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
+    let scale = if a.full { Scale::Full } else { a.scale };
+    let s = sizes(scale);
+    let runs = plan(&s, a.seed)?;
+    std::fs::create_dir_all(&a.out)
+        .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
+    let md_path = a.out.join("reproduce-paper.md");
+    let json_path = a.out.join("reproduce-paper.json");
+    for p in [&md_path, &json_path] {
+        cempack::export::check_writable(p, true)?;
+    }
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(a.threads.unwrap_or(0))
+        .build()
+        .context("thread pool")?;
+    let started = std::time::Instant::now();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let results: Vec<anyhow::Result<Vec<Row>>> = pool.install(|| {
+        runs.par_iter()
+            .map(|r| {
+                let out = execute(r);
+                let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+                if !a.quiet {
+                    eprintln!(
+                        "reproduce-paper: {k}/{} done ({} {}), {:.0} s",
+                        runs.len(),
+                        r.study,
+                        r.case,
+                        started.elapsed().as_secs_f64()
+                    );
+                }
+                out
+            })
+            .collect()
+    });
+    let mut rows = Vec::new();
+    for r in results {
+        rows.extend(r?);
+    }
+    let order = [
+        "Fig. 7",
+        "Fig. 8",
+        "Fig. 5",
+        "Fig. 6",
+        "Fig. 9",
+        "Wall effect",
+    ];
+    rows.sort_by_key(|r| order.iter().position(|o| *o == r.study).unwrap_or(99));
+    let mut md = String::new();
+    md.push_str(&format!(
+        "# cempack reproduce-paper ({:?} scale, seed {}, cempack {}, engine {})\n\n",
+        scale,
+        a.seed,
+        cempack::VERSION,
+        cempack::calibrate::engine_id()
+    ));
+    md.push_str(
+        "| study | case | bulk phi | Z (Moore) | other | paper | iterations | stop | s |\n",
+    );
+    md.push_str("|---|---|---|---|---|---|---|---|---|\n");
+    for r in &rows {
+        md.push_str(&format!(
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {:.1} |\n",
+            r.study,
+            r.case,
+            fmt_opt(r.phi_bulk, 4),
+            fmt_opt(r.coordination, 2),
+            r.value.as_deref().unwrap_or("-"),
+            r.paper,
+            r.iterations
+                .map(|i| i.to_string())
+                .unwrap_or_else(|| "-".into()),
+            r.stop.as_deref().unwrap_or("-"),
+            r.seconds
+        ));
+    }
+    md.push_str(&format!(
+        "\nTotal {:.0} s wall. Bulk phi: 2 mean diameters above the floor to 2 below the bed top; deep: from 4 d (formats/engine.md).\n",
+        started.elapsed().as_secs_f64()
+    ));
+    cempack::io::atomic::write_file(&md_path, |w| {
+        std::io::Write::write_all(w, md.as_bytes())?;
+        Ok(())
+    })?;
+    cempack::io::atomic::write_file(&json_path, |w| {
+        serde_json::to_writer_pretty(&mut *w, &rows)
+            .map_err(|e| cempack::Error::invalid("reproduce-paper", e.to_string()))?;
+        Ok(())
+    })?;
+    print!("{md}");
+    Ok(())
+}
