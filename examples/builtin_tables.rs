@@ -35,7 +35,11 @@ fn job(name: &str) -> (Job, String) {
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let mut args: Vec<String> = std::env::args().skip(1).collect();
+    // `--rekey`: recompute the grains keys of the existing tables (after a change of the
+    // key's spelling), no engine runs.
+    let rekey = args.iter().any(|a| a == "--rekey");
+    args.retain(|a| a != "--rekey");
     let names: Vec<String> = if args.is_empty() {
         cempack::calibrate::builtin_names()
             .iter()
@@ -47,9 +51,19 @@ fn main() {
     let m = PackMethod::new(CofSource::Fixed(0.0));
     for name in names {
         let (job, label) = job(&name);
+        let path = format!("{}/src/tables/{name}.json", env!("CARGO_MANIFEST_DIR"));
+        if rekey {
+            let mut t = cempack::packed::read_table(std::path::Path::new(&path)).expect("table");
+            t.grains_key =
+                Some(cempack::packed::grains_key_for(&job, m.min_diameter).expect("key"));
+            let mut text = serde_json::to_string_pretty(&t).expect("json");
+            text.push('\n');
+            std::fs::write(&path, text).expect("write table");
+            eprintln!("{name}: rekeyed");
+            continue;
+        }
         let t0 = std::time::Instant::now();
         let t = calibrate_for(&job, &m, &label, &[1, 2]).expect("calibration");
-        let path = format!("{}/src/tables/{name}.json", env!("CARGO_MANIFEST_DIR"));
         let mut text = serde_json::to_string_pretty(&t).expect("json");
         text.push('\n');
         std::fs::write(&path, text).expect("write table");

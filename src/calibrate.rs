@@ -8,6 +8,11 @@ use serde::{Deserialize, Serialize};
 /// Version of the table layout.
 pub const SCHEMA_VERSION: u32 = 1;
 
+/// Points below this mean packing fraction are left out of the lookups: no bed formed
+/// (at high `cof` a cloud of large grains in a narrow box hangs on friction arches and
+/// the "bulk" is the RSA cloud itself, e.g. 0.067 for cement140 at cof 3 on 100x100).
+pub const MIN_BED_PACKING_FRACTION: f64 = 0.15;
+
 /// What a table was made with that decides whether it still holds: the engine's
 /// result revision ([`crate::pack::ENGINE_REVISION`]); the digitisation rule is checked
 /// beside it. A new cempack release whose engine gives the same beds keeps its tables.
@@ -92,10 +97,29 @@ pub fn grains_key(
         .filter(|c| c.count > 0)
         .map(|c| (c.size, c.count as f64 * lib.volume(rule, c.size) as f64))
         .collect();
-    let total: f64 = vox.iter().map(|v| v.1).sum::<f64>().max(1.0);
+    grains_key_of_shares(rule, resolution_um, &vox, 6)
+}
+
+/// The grains key from each class's shape size and volume share (normalised here),
+/// shares written with `decimals` digits. `generate --method pack` keys its tables by the
+/// PSD's requested shares to 4 decimals, which do not depend on the box or the counts.
+///
+/// ```
+/// use cempack::grain::Digitisation::Genmic;
+/// let k = cempack::calibrate::grains_key_of_shares(Genmic, 1.0, &[(9, 3.0), (5, 1.0)], 4);
+/// assert_eq!(k, "genmic 1um 9:0.7500 5:0.2500");
+/// ```
+pub fn grains_key_of_shares(
+    rule: crate::grain::Digitisation,
+    resolution_um: f64,
+    shares: &[(u32, f64)],
+    decimals: usize,
+) -> String {
+    let total: f64 = shares.iter().map(|v| v.1).sum::<f64>();
+    let total = if total > 0.0 { total } else { 1.0 };
     let mut key = format!("{} {}um", rule.name(), resolution_um);
-    for (s, v) in vox {
-        key.push_str(&format!(" {s}:{:.6}", v / total));
+    for &(s, v) in shares.iter().filter(|v| v.1 > 0.0) {
+        key.push_str(&format!(" {s}:{:.decimals$}", v / total));
     }
     key
 }
@@ -230,8 +254,8 @@ pub fn builtin(name: &str) -> Option<CalibrationTable> {
 /// ```
 /// let t = cempack::calibrate::builtin("mono-r9").unwrap();
 /// let key = t.grains_key.clone().unwrap();
-/// assert_eq!(cempack::calibrate::builtin_for(&key, None).unwrap().0, "mono-r9");
-/// assert!(cempack::calibrate::builtin_for("paper 1um 3:1.000000", None).is_none());
+/// assert_eq!(cempack::calibrate::builtin_for(&key, Some(5)).unwrap().0, "mono-r9");
+/// assert!(cempack::calibrate::builtin_for("paper 1um 3:1.0000", Some(5)).is_none());
 /// ```
 pub fn builtin_for(
     key: &str,
@@ -338,7 +362,8 @@ impl CalibrationTable {
 
     /// The table made monotone: the mean packing fractions fitted by a non-increasing
     /// sequence in `cof` (isotonic regression, pool-adjacent-violators, weighted by the
-    /// seeds), each pooled block of points merged into one point at its mean `cof`. A
+    /// seeds), each pooled block of points merged into one point at its mean `cof`;
+    /// points below [`MIN_BED_PACKING_FRACTION`] are left out. A
     /// table whose seeds' noise crosses its trend between neighbouring `cof`s stays
     /// usable; the blocks are strictly falling. `(cof, packing fraction)` pairs.
     ///
@@ -352,7 +377,11 @@ impl CalibrationTable {
     pub fn monotone(&self) -> Vec<(f64, f64)> {
         // Blocks of (sum cof * w, sum phi * w, w, points).
         let mut blocks: Vec<(f64, f64, f64, usize)> = Vec::new();
-        for p in &self.points {
+        for p in self
+            .points
+            .iter()
+            .filter(|p| p.packing_fraction_mean >= MIN_BED_PACKING_FRACTION)
+        {
             let w = p.seeds.len().max(1) as f64;
             blocks.push((p.cof * w, p.packing_fraction_mean * w, w, 1));
             while blocks.len() >= 2 {

@@ -673,18 +673,42 @@ pub fn calibration_bed(job: &Job, min_diameter: u32, wall_um: f64) -> Result<Bed
     Ok(bed_for(&j, min_diameter, wall_um, 1)?.spec)
 }
 
-/// The grains key ([`crate::calibrate::grains_key`]) of the packed grains of `job`.
+/// The grains key of the packed grains of `job`: every class of `min_diameter` and up,
+/// with its share of the mix's requested volume (phases weighted by their fractions),
+/// [`crate::calibrate::grains_key_of_shares`] to 4 decimals. It depends on the PSDs, the
+/// rule, the resolution and `min_diameter`, not on the box or the target.
 ///
 /// ```
-/// let job = cempack::generate::example_job([60, 60, 60], 0.4);
-/// assert!(cempack::packed::grains_key_for(&job, 5).unwrap().starts_with("genmic 1um "));
+/// let a = cempack::generate::example_job([60, 60, 60], 0.4);
+/// let mut b = cempack::generate::example_job([60, 60, 60], 0.3);
+/// b.lattice.dims = [80, 80, 70];
+/// let ka = cempack::packed::grains_key_for(&a, 5).unwrap();
+/// assert!(ka.starts_with("genmic 1um "));
+/// assert_eq!(ka, cempack::packed::grains_key_for(&b, 5).unwrap());
 /// ```
 pub fn grains_key_for(job: &Job, min_diameter: u32) -> Result<String> {
-    let b = bed_for(job, min_diameter, 0.0, 1)?;
-    Ok(crate::calibrate::grains_key(
+    let lib = GrainLibrary::new();
+    let plan = generate::plan(job, &lib)?;
+    let mut shares: Vec<(u32, f64)> = Vec::new();
+    for (p, spec) in plan.iter().zip(&job.phases) {
+        for c in p
+            .classes
+            .iter()
+            .filter(|c| c.diameter >= min_diameter.max(2) && c.size > 0)
+        {
+            let v = spec.fraction * c.requested_fraction;
+            match shares.iter_mut().find(|e| e.0 == c.size) {
+                Some(e) => e.1 += v,
+                None => shares.push((c.size, v)),
+            }
+        }
+    }
+    shares.sort_by_key(|e| std::cmp::Reverse(e.0));
+    Ok(crate::calibrate::grains_key_of_shares(
         job.digitisation,
         job.lattice.resolution_um,
-        &b.spec.classes,
+        &shares,
+        4,
     ))
 }
 
@@ -699,6 +723,7 @@ pub fn calibrate_for(
 ) -> Result<CalibrationTable> {
     let spec = calibration_bed(job, m.min_diameter, m.wall_um)?;
     let mut t = crate::calibrate::run_grid(&m.params, &spec, &CALIBRATION_COFS, seeds, grains)?;
+    t.grains_key = Some(grains_key_for(job, m.min_diameter)?);
     t.min_diameter = Some(m.min_diameter);
     t.pack_options
         .push(format!("--min-diameter={}", m.min_diameter));

@@ -83,8 +83,9 @@ pub struct GenerateArgs {
     /// Sphere digitisation: genmic (integer diameters, as VCCTL) or paper (Eq. 1, radii).
     #[arg(long, value_enum, default_value_t = DigitisationArg::Genmic)]
     pub digitisation: DigitisationArg,
-    /// Placement method.
-    #[arg(long, value_enum, default_value_t = MethodArg::Rsa)]
+    /// Placement method: `auto` packs with the engine when a calibration table reaches the
+    /// target and places by RSA when the target is looser than the table's loosest bed.
+    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
     pub method: MethodArg,
     /// With --method pack: this friction coefficient, no table and no refinement.
     #[arg(long, value_name = "C")]
@@ -95,7 +96,12 @@ pub struct GenerateArgs {
     pub calibration: Option<PathBuf>,
     /// Folder of the tables calibrated on the fly [default: $XDG_CACHE_HOME/cempack or
     /// ~/.cache/cempack].
-    #[arg(long, value_name = "DIR", env = "CEMPACK_CACHE")]
+    #[arg(
+        long,
+        value_name = "DIR",
+        env = "CEMPACK_CACHE",
+        hide_env_values = true
+    )]
     #[serde(skip)]
     pub calibration_cache: Option<PathBuf>,
     /// Smallest nominal diameter (voxels) the engine packs; smaller grains and the
@@ -634,7 +640,30 @@ pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
     let (a, base) = with_config(a)?;
     if a.dry_run {
         let job = job_from(&a, base.as_deref())?;
-        return dry_run(&job);
+        dry_run(&job)?;
+        if a.method != MethodArg::Rsa && a.cof.is_none() {
+            let mut m = cempack::packed::PackMethod::new(cempack::packed::CofSource::Fixed(0.0));
+            m.min_diameter = a.pack_min_diameter;
+            match cempack::packed::find_table(&job, &m, a.calibration.as_deref(), Some(&cache_dir(&a)))? {
+                Some((t, origin)) => {
+                    let (lo, hi) = t.range();
+                    println!(
+                        "method {}: calibration table {origin}, packed fraction {lo:.4} to {hi:.4}",
+                        format!("{:?}", a.method).to_lowercase()
+                    );
+                    if a.method == MethodArg::Auto {
+                        let (pack, why) = cempack::packed::choose(&job, &t, m.min_diameter)?;
+                        println!("{} {why}", if pack { "packs:" } else { "no packing:" });
+                    }
+                }
+                None => println!(
+                    "method {}: no calibration table for these grains; the run calibrates first ({} engine runs)",
+                    format!("{:?}", a.method).to_lowercase(),
+                    cempack::packed::CALIBRATION_COFS.len()
+                ),
+            }
+        }
+        return Ok(());
     }
     let bar = Bar::new(a.quiet || a.json);
     let summary = execute(&a, base.as_deref(), &bar, None);

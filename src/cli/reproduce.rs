@@ -187,10 +187,14 @@ fn plan(s: &Sizes, seed: u64) -> anyhow::Result<Vec<RunSpec>> {
     let mut runs = Vec::new();
     let r = s.radius;
     let d = 2 * r;
-    let paper7 = |cof: f64| match cof {
-        c if c == 0.0 => "0.64, Z 6.4",
-        c if c == 0.7 => "0.55, Z 4.7",
-        _ => "falls with cof",
+    let paper7 = |cof: f64| {
+        if cof == 0.0 {
+            "0.64, Z 6.4"
+        } else if (cof - 0.7).abs() < 1e-9 {
+            "0.55, Z 4.7"
+        } else {
+            "falls with cof"
+        }
     };
     for k in 0..s.seeds {
         for cof in [0.0, 0.3, 0.7, 1.0, 2.0] {

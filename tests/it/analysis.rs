@@ -85,6 +85,8 @@ fn analyze_command_writes_json_and_csv() {
     let d = dir.to_str().unwrap();
     let o = cempack(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "40",
         "--max-diameter-um",

@@ -23,6 +23,11 @@ pub fn scratch(name: &str) -> PathBuf {
 pub fn cempack(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_cempack"))
         .args(args)
+        // Tables calibrated on the fly go to the target dir, never to the user's cache.
+        .env(
+            "CEMPACK_CACHE",
+            PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("cempack-cache"),
+        )
         .output()
         .expect("run cempack")
 }

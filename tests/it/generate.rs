@@ -31,7 +31,7 @@ fn run_ok(args: &[&str]) {
 fn run_err(name: &str, extra: &[&str]) -> String {
     let dir = scratch(name);
     let d = dir.to_str().unwrap();
-    let mut args = vec!["generate", "--out", d, "--quiet"];
+    let mut args = vec!["generate", "--method", "rsa", "--out", d, "--quiet"];
     args.extend_from_slice(extra);
     let o = cempack(&args);
     assert!(!o.status.success(), "expected failure for {extra:?}");
@@ -51,7 +51,8 @@ fn cements_hit_their_targets_and_every_solid_voxel_is_owned() {
             let dir = scratch(&format!("target-{cement}-{wc}"));
             let d = dir.to_str().unwrap();
             run_ok(&[
-                "generate", "--psd", cement, "--wc", wc, "--out", d, "--quiet", "--seed", "3",
+                "generate", "--method", "rsa", "--psd", cement, "--wc", wc, "--out", d, "--quiet",
+                "--seed", "3",
             ]);
             let (_, img) = vcctl::read_img_file(&dir.join("microstructure.img"), None).unwrap();
             let (_, pimg) = vcctl::read_pimg_file(&dir.join("microstructure.pimg"), None).unwrap();
@@ -106,6 +107,8 @@ fn phases_get_their_own_voxel_targets() {
     let d = dir.to_str().unwrap();
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "60",
         "--max-diameter-um",
@@ -138,6 +141,8 @@ fn same_seed_same_bytes_for_any_thread_count() {
     let b = scratch("det-2");
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "50",
         "--max-diameter-um",
@@ -152,6 +157,8 @@ fn same_seed_same_bytes_for_any_thread_count() {
     ]);
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "50",
         "--max-diameter-um",
@@ -178,6 +185,8 @@ fn same_seed_same_bytes_for_any_thread_count() {
     let c = scratch("det-3");
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "50",
         "--max-diameter-um",
@@ -200,6 +209,8 @@ fn summary_and_particle_list_snapshots() {
     let d = dir.to_str().unwrap();
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "12",
         "--psd-model",
@@ -228,7 +239,7 @@ fn summary_and_particle_list_snapshots() {
 
 #[test]
 fn help_text() {
-    let o = cempack(&["generate", "--help"]);
+    let o = cempack(&["generate", "--method", "rsa", "--help"]);
     assert!(o.status.success());
     insta::assert_snapshot!("generate_help", String::from_utf8_lossy(&o.stdout));
     let o = cempack(&["--help"]);
@@ -242,6 +253,8 @@ fn config_file_sets_options_and_flags_override() {
     let cfg = fixture("paste.toml");
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--config",
         cfg.to_str().unwrap(),
         "--seed",
@@ -272,6 +285,8 @@ fn refuses_to_overwrite_without_force() {
     let d = dir.to_str().unwrap();
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "20",
         "--max-diameter-um",
@@ -282,6 +297,8 @@ fn refuses_to_overwrite_without_force() {
     ]);
     let o = cempack(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "20",
         "--max-diameter-um",
@@ -298,6 +315,8 @@ fn refuses_to_overwrite_without_force() {
     );
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "20",
         "--max-diameter-um",
@@ -313,12 +332,14 @@ fn refuses_to_overwrite_without_force() {
 fn shared_fine_ids_keep_ids_small() {
     let dir = scratch("fines-id");
     let d = dir.to_str().unwrap();
-    let o = cempack(&["generate", "--out", d]);
+    let o = cempack(&["generate", "--method", "rsa", "--out", d]);
     assert!(o.status.success());
     assert!(stderr(&o).contains("above 32,767"), "{}", stderr(&o));
     let dir2 = scratch("fines-id-2");
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--out",
         dir2.to_str().unwrap(),
         "--fines-share-id",
@@ -336,6 +357,8 @@ fn cemhyd3d_output_loads_as_cemhyd3d_expects() {
     let d = dir.to_str().unwrap();
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--ids",
         "cemhyd3d",
         "--phase",
@@ -369,6 +392,8 @@ fn analyze_reports_fractions_and_particles() {
     let d = dir.to_str().unwrap();
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "30",
         "--max-diameter-um",
@@ -479,6 +504,8 @@ fn error_particle_larger_than_box() {
     let dir = scratch("e-big-fold");
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "20",
         "--psd-model",
@@ -542,6 +569,8 @@ fn error_solid_fraction_rsa_cannot_reach() {
     let dir = scratch("e-dense-ok");
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "30",
         "--psd-model",
@@ -602,6 +631,8 @@ fn dispersion_keeps_particles_apart() {
     let d = dir.to_str().unwrap();
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "40",
         "--psd-model",
@@ -653,6 +684,8 @@ fn dispersion_keeps_particles_apart() {
     let dir0 = scratch("dispersion-0");
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "40",
         "--psd-model",
@@ -695,7 +728,7 @@ fn error_job_larger_than_max_memory() {
         ),
         "{e}"
     );
-    let o = cempack(&["generate", "--size", "1000", "--dry-run"]);
+    let o = cempack(&["generate", "--method", "rsa", "--size", "1000", "--dry-run"]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
         text.contains("box 1000x1000x1000") && text.contains("estimated peak memory"),
@@ -709,6 +742,8 @@ fn exports_are_written_beside_the_image() {
     let d = dir.to_str().unwrap();
     run_ok(&[
         "generate",
+        "--method",
+        "rsa",
         "--size",
         "30",
         "--max-diameter-um",
@@ -744,11 +779,19 @@ fn clinker_phases_and_pictures_from_generate() {
         "4",
         "--quiet",
     ];
-    let mut a = vec!["generate", "--out", plain.to_str().unwrap()];
+    let mut a = vec![
+        "generate",
+        "--method",
+        "rsa",
+        "--out",
+        plain.to_str().unwrap(),
+    ];
     a.extend(common);
     run_ok(&a);
     let mut b = vec![
         "generate",
+        "--method",
+        "rsa",
         "--out",
         dir.to_str().unwrap(),
         "--clinker",

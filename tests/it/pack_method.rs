@@ -362,3 +362,66 @@ fn reproduce_paper_tiny_runs_every_study() {
         "one row per cof"
     );
 }
+
+#[test]
+fn the_default_is_auto_and_finds_each_builtin_cement_table() {
+    for cement in ["cement140", "cement141", "cement152"] {
+        let o = cempack(&["generate", "--psd", cement, "--dry-run"]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains(&format!("method auto: calibration table built-in {cement}")),
+            "{text}"
+        );
+        // w/c 0.40 lies inside every cement table: the default job packs.
+        assert!(text.contains("packs: auto: pack"), "{text}");
+    }
+    // A PSD without a table says the run will calibrate first.
+    let o = cempack(&[
+        "generate",
+        "--psd-model",
+        "lognormal",
+        "--median-um",
+        "12",
+        "--sigma",
+        "0.3",
+        "--dry-run",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("no calibration table"));
+}
+
+#[test]
+fn builtin_cement_table_lands_near_the_target_in_a_smaller_box() {
+    let cache = scratch("pm-cement-cache");
+    let out = scratch("pm-cement140");
+    let o = generate(
+        &out,
+        &[
+            "--method",
+            "pack",
+            "--psd",
+            "cement140",
+            "--wc",
+            "0.35",
+            "--size",
+            "80",
+            "--calibration-cache",
+            cache.to_str().unwrap(),
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let s = summary(&out);
+    assert_eq!(s["packing"]["table"], "built-in cement140");
+    let target = s["solid_fraction_target"].as_f64().unwrap();
+    let achieved = s["solid_fraction"].as_f64().unwrap();
+    // An 80^3 box of cement holds few coarse grains: a looser bound than at 100^3.
+    assert!(
+        (achieved - target).abs() <= 0.02,
+        "{target} {achieved}: {}",
+        s["packing"]
+    );
+    // Every phase voxel belongs to a particle; ids are consecutive from 2.
+    let (_, max_id) = solid_of_files(&out);
+    assert_eq!(max_id, s["particles"].as_u64().unwrap() as usize + 1);
+}
