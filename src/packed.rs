@@ -14,8 +14,11 @@
 //! 3. A bed of the box's x-y size is packed from an RSA cloud (see [`bed_for`]): the
 //!    packed classes scaled to a bed `nz + 2 * margin + d` tall, where the margin is the
 //!    engine's bulk-window rule (2 volume-mean diameters) and at least the wall-effect
-//!    thickness `wall_um` (20 um, the paper's). The delivered box is cut from the middle
-//!    of `[margin, top - margin)`: periodic in x and y, **not periodic in z**.
+//!    thickness `wall_um` (20 um, the paper's). The delivered box is cut from
+//!    `[margin, top - margin)`, at the height whose packed fraction (from the engine's
+//!    exact z-profile) is nearest `phi_c` (ties to the most central): periodic in x and
+//!    y, **not periodic in z**. The choice of height absorbs part of the bed-to-bed
+//!    noise (about +-0.02 on a 100x100 bed in the steep part of phi(cof)).
 //! 4. The fines are scaled by the packed voxels actually in the box (so the PSD holds)
 //!    and placed by RSA into its pores (no grain crosses the z faces).
 //! 5. If the achieved solid fraction is further than `tolerance` from the target, `cof`
@@ -370,7 +373,10 @@ fn round(
     let seconds = started.elapsed().as_secs_f64();
     let [nx, ny, nz] = job.lattice.dims;
     let top = r.top();
-    let (lo, hi) = (bed.margin, top.saturating_sub(bed.margin));
+    let (lo, hi) = (
+        bed.margin,
+        top.min(r.measures.profile.len()).saturating_sub(bed.margin),
+    );
     if hi < lo + nz {
         return Err(Error::invalid(
             "pack",
@@ -380,7 +386,19 @@ fn round(
             ),
         ));
     }
-    let z0 = lo + (hi - lo - nz) / 2;
+    // The cut: of the heights inside [margin, top - margin), the one whose packed
+    // fraction is nearest the plan's (ties to the most central). Packed voxels per slice
+    // come from the engine's exact z-profile.
+    let want = bed.packed_voxels as f64 / job.lattice.len() as f64;
+    let slab = |z0: usize| r.measures.profile[z0..z0 + nz].iter().sum::<f64>() / nz as f64;
+    let centre = lo + (hi - lo - nz) / 2;
+    let z0 = (lo..=hi - nz)
+        .min_by(|&a, &b| {
+            let ka = ((slab(a) - want).abs(), a.abs_diff(centre));
+            let kb = ((slab(b) - want).abs(), b.abs_diff(centre));
+            ka.partial_cmp(&kb).unwrap_or(std::cmp::Ordering::Equal)
+        })
+        .unwrap_or(centre);
     let cut_placement = cut(&r, &bed.phases, [nx, ny, nz], z0);
     let packed_in_box = cut_placement
         .particles_image
