@@ -24,9 +24,10 @@
 //! 5. If the achieved solid fraction is further than `tolerance` from the target, `cof`
 //!    is refined on fresh runs with the same seed (common random numbers: a change of
 //!    the bed is then due to `cof`, not to a new cloud), by the secant through the last
-//!    two rounds (the table's slope after the first), kept inside the bracket of the
-//!    rounds so far by bisection, up to `max_rounds` runs. The round nearest the target
-//!    is delivered; a miss is a warning in the summary.
+//!    two rounds (the table's slope after the first) until the rounds bracket the target,
+//!    then by bisection, up to `max_rounds` runs. The round nearest the target is
+//!    delivered; a miss is a warning in the summary. A bed that comes out too dense to
+//!    hold the box is not deliverable but still steers the refinement.
 //!
 //! Every round is recorded in [`PackReport`], which goes into the summary JSON
 //! (`formats/summary-json.md`, key `packing`). Design and figures: `formats/engine.md`,
@@ -74,7 +75,7 @@ pub struct PackMethod {
 }
 
 impl PackMethod {
-    /// The defaults: `min_diameter` 5, tolerance 0.005, 4 rounds, 20 um wall effect,
+    /// The defaults: `min_diameter` 5, tolerance 0.005, 6 rounds, 20 um wall effect,
     /// the engine's defaults with a 500-iteration window and a 5000-iteration cap (the
     /// bulk packing fraction of a 100x100 cement bed stops drifting by ~3000
     /// iterations; `reports/pack-method.md`).
@@ -90,7 +91,7 @@ impl PackMethod {
             cof,
             min_diameter: 5,
             tolerance: 0.005,
-            max_rounds: 4,
+            max_rounds: 6,
             wall_um: 20.0,
             params,
         }
@@ -236,7 +237,9 @@ pub fn bed_for(job: &Job, min_diameter: u32, wall_um: f64, seed: u64) -> Result<
     );
     let margin = ((2.0 * d_mean).round() as usize)
         .max((wall_um / job.lattice.resolution_um).ceil() as usize);
-    let height = nz + 2 * margin + d_mean.ceil() as usize;
+    // 25 % taller than the plan needs at phi_c: a round whose bed comes out denser than
+    // planned still leaves the box inside its bulk.
+    let height = ((nz + 2 * margin + d_mean.ceil() as usize) as f64 * 1.25).ceil() as usize;
     let scale = height as f64 / nz as f64;
     let mut rng = crate::rng::stream(seed, "pack-phases");
     let mut classes = Vec::new();
@@ -356,14 +359,18 @@ fn fines_requests(plan: &[PhasePlan], min_diameter: u32, ratio: f64) -> Vec<Clas
     out
 }
 
-/// One round: pack at `cof`, cut, add the fines.
+/// What a deliverable round leaves: the box, the bed top, the cut, the fines' voxels.
+type Delivery = (Placement, usize, [usize; 2], u64);
+
+/// One round: pack at `cof`, cut, add the fines (no box when the bed came out too
+/// short to cut it from its bulk).
 fn round(
     job: &Job,
     m: &PackMethod,
     bed: &BedPlan,
     cof: f64,
     progress: &dyn Progress,
-) -> Result<(PackRound, Placement, usize, [usize; 2], u64)> {
+) -> Result<(PackRound, Option<Delivery>)> {
     let started = std::time::Instant::now();
     let mut params = m.params.clone();
     params.cof = cof;
@@ -378,12 +385,24 @@ fn round(
         top.min(r.measures.profile.len()).saturating_sub(bed.margin),
     );
     if hi < lo + nz {
-        return Err(Error::invalid(
-            "pack",
-            format!(
-                "the bed at cof {cof} is {top} voxels tall: too short to cut {nz} voxels with {} voxels kept from the floor and the top (its bulk packing fraction {:.4} is far from the plan's; use a table made for this mix)",
-                bed.margin, r.measures.packing_fraction_bulk
-            ),
+        // Too dense for the bed to hold the box: not deliverable, but its bulk packing
+        // fraction still tells the refinement which way to go.
+        let want = bed.packed_voxels as f64 / job.lattice.len() as f64;
+        let target = generate::solid_fraction_of(job)?;
+        let est = r.measures.packing_fraction_bulk * target / want.max(1e-12);
+        return Ok((
+            PackRound {
+                cof,
+                seed: params.seed,
+                bed_packing_fraction_bulk: r.measures.packing_fraction_bulk,
+                bed_coordination_mean: r.measures.coordination_mean,
+                packed_fraction: r.measures.packing_fraction_bulk,
+                solid_fraction: est,
+                iterations: r.iterations,
+                stop_reason: format!("bed-too-short ({top} voxels)"),
+                seconds,
+            },
+            None,
         ));
     }
     // The cut: of the heights inside [margin, top - margin), the one whose packed
@@ -454,10 +473,7 @@ fn round(
             },
             seconds,
         },
-        placement,
-        top,
-        [z0, z0 + nz],
-        fines_voxels,
+        Some((placement, top, [z0, z0 + nz], fines_voxels)),
     ))
 }
 
@@ -552,22 +568,38 @@ pub fn run(
     let mut cof = cof0;
     let rounds_max = if refine { m.max_rounds.max(1) } else { 1 };
     for k in 0..rounds_max {
-        let (r, placement, top, cut_z, fines) = round(job, m, &bed, cof, progress)?;
+        let (r, delivery) = round(job, m, &bed, cof, progress)?;
         let err = r.solid_fraction - solid_target;
-        let better = best
-            .as_ref()
-            .map(|b| err.abs() < (rounds[b.0].solid_fraction - solid_target).abs())
-            .unwrap_or(true);
-        rounds.push(r);
-        if better {
-            best = Some((k as usize, placement, top, cut_z, fines));
+        let deliverable = delivery.is_some();
+        if let Some((placement, top, cut_z, fines)) = delivery {
+            let better = best
+                .as_ref()
+                .map(|b| err.abs() < (rounds[b.0].solid_fraction - solid_target).abs())
+                .unwrap_or(true);
+            if better {
+                best = Some((k as usize, placement, top, cut_z, fines));
+            }
         }
-        if err.abs() <= m.tolerance || k + 1 == rounds_max {
+        rounds.push(r);
+        if (deliverable && err.abs() <= m.tolerance) || k + 1 == rounds_max {
             break;
         }
         cof = next_cof(&rounds, solid_target, &m.cof, share);
     }
-    let (idx, placement, top, cut_z, fines_voxels) = best.expect("at least one round");
+    let Some((idx, placement, top, cut_z, fines_voxels)) = best else {
+        return Err(Error::invalid(
+            "pack",
+            format!(
+                "every bed came out too dense to cut {} voxels from its bulk (rounds: {}); the table does not fit this mix: calibrate it (--calibration) or use --method rsa",
+                job.lattice.dims[2],
+                rounds
+                    .iter()
+                    .map(|r| format!("cof {:.3}: phi {:.4}", r.cof, r.bed_packing_fraction_bulk))
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            ),
+        ));
+    };
     let generated = Generated {
         job: job.clone(),
         solid_fraction_target: solid_target,
@@ -598,9 +630,10 @@ pub fn run(
     ))
 }
 
-/// The next `cof`: the secant through the last two rounds (the table's local slope after
-/// the first), inside the bracket of the rounds so far (bisection when the secant leaves
-/// it or is not falling).
+/// The next `cof`: bisection once the rounds bracket the target (the largest cof that
+/// came out too dense, the smallest too loose); before that the secant through the last
+/// two rounds, or the table's local slope when there is one round or the secant is not
+/// falling.
 fn next_cof(rounds: &[PackRound], target: f64, source: &CofSource, share: f64) -> f64 {
     let last = rounds.last().expect("a round");
     // Bracket: the largest cof that came out too dense, the smallest too loose.
@@ -633,15 +666,16 @@ fn next_cof(rounds: &[PackRound], target: f64, source: &CofSource, share: f64) -
             CofSource::Fixed(_) => -0.1,
         }
     };
-    let mut c = last.cof + (target - last.solid_fraction) / slope;
-    if !c.is_finite() {
-        c = last.cof;
+    if dense.is_finite() && loose.is_finite() && dense < loose {
+        // Bracketed: bisection, robust to the bed-to-bed noise that makes secants jump.
+        return 0.5 * (dense + loose);
     }
-    c = c.max(0.0);
-    if dense.is_finite() && loose.is_finite() && !(c > dense && c < loose) {
-        c = 0.5 * (dense + loose);
+    let c = last.cof + (target - last.solid_fraction) / slope;
+    if c.is_finite() {
+        c.max(0.0)
+    } else {
+        last.cof
     }
-    c
 }
 
 /// d phi / d cof of the table around `cof` (negative), from the bracketing points of

@@ -113,7 +113,7 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "T", default_value_t = 0.005)]
     pub tolerance: f64,
     /// Most packing runs of one --method pack generation (the first included).
-    #[arg(long, value_name = "N", default_value_t = 4)]
+    #[arg(long, value_name = "N", default_value_t = 6)]
     pub pack_rounds: u32,
     /// Minimum gap between particles in voxels (0-2).
     #[arg(long, value_name = "VOXELS", default_value_t = 0)]
