@@ -179,12 +179,6 @@ pub fn place(
     rng: &mut Rng,
     progress: &dyn Progress,
 ) -> Result<Placement> {
-    if params.dispersion > 2 {
-        return Err(Error::invalid(
-            "dispersion",
-            format!("must be 0, 1 or 2 voxels, got {}", params.dispersion),
-        ));
-    }
     let n = lattice.len();
     place_onto(
         Placement {
