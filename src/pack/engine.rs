@@ -20,6 +20,23 @@ const INTERACT_GAP: i32 = 2;
 const RETRY: u64 = 8;
 /// Widest isolation search (gap between bounding boxes).
 const ISO_GAP_MAX: i32 = 40;
+/// Neighbour lists: a particle's list is rebuilt when it has moved more than this many
+/// voxels (Chebyshev) from where the list was built.
+const SKIN: i32 = 2;
+/// Neighbour lists hold every body within this bounding-box gap at the time of a
+/// rebuild: between two rebuilds of either member the gap of a pair shrinks by at most
+/// `3 * SKIN` (see `refresh`), so every pair within `INTERACT_GAP` is listed.
+const LIST_GAP: i32 = INTERACT_GAP + 3 * SKIN;
+
+/// One entry of a neighbour list: the other particle, its shape, and the periodic
+/// shift to add to the difference of the unwrapped positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Nb {
+    j: u32,
+    shape: u32,
+    sx: i32,
+    sy: i32,
+}
 
 /// What one iteration did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,6 +63,19 @@ pub struct Bed {
     grid: Grid,
     shape_of: Vec<usize>,
     pos: Vec<[i32; 3]>,
+    /// Unwrapped positions (x and y not reduced into the box).
+    upos: Vec<[i32; 3]>,
+    /// Unwrapped position at the last rebuild of the neighbour list.
+    anchor: Vec<[i32; 3]>,
+    /// Neighbour lists (see `refresh`).
+    nbrs: Vec<Vec<Nb>>,
+    /// Length of each list right after its last rebuild.
+    nbr_base: Vec<usize>,
+    pending: Vec<u32>,
+    /// Per shape pair (a, b): twice the offset of b's centre from a's, and a bound on
+    /// four times the squared centre distance of any two bodies whose masks can be
+    /// non-zero (see `touch_bounds`).
+    touch: Vec<(i32, i64)>,
     falling: Vec<bool>,
     fall_until: Vec<u64>,
     next_try: Vec<u64>,
@@ -139,6 +169,25 @@ fn pair_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> u64 {
         0
     };
     axis.max(eu)
+}
+
+/// Per shape pair `(a, b)` (index `a * n + b`): `(2 (centre_b - centre_a), bound)` such
+/// that two bodies whose centres are `v` apart can have a non-zero mask only if
+/// `|2 v|^2 <= bound`. A mask bit needs two voxels at Chebyshev distance 1 or less, so
+/// Euclidean distance `sqrt 3` or less, and every voxel is within `reach` of its
+/// centre: `|v| <= reach_a + reach_b + sqrt 3`. The bound is rounded up.
+fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64)> {
+    let mut out = Vec::with_capacity(shapes.len() * shapes.len());
+    for a in shapes {
+        for b in shapes {
+            let off = (2.0 * (b.centre - a.centre)).round() as i32;
+            debug_assert_eq!(off as f64, 2.0 * (b.centre - a.centre));
+            let r = a.reach + b.reach + 3f64.sqrt();
+            let bound = (4.0 * r * r * (1.0 + 1e-9)).ceil() as i64 + 1;
+            out.push((off, bound));
+        }
+    }
+    out
 }
 
 /// Two co-falling bodies are at Chebyshev distance 3 or more.
@@ -268,7 +317,95 @@ impl Bed {
         self.next_try = vec![0; n];
         self.lonely = vec![true; n];
         self.order = (0..n as u32).collect();
+        self.upos = self.pos.clone();
+        self.anchor = self.pos.clone();
+        self.nbrs = vec![Vec::new(); n];
+        self.nbr_base = vec![0; n];
+        for i in 0..n {
+            self.refresh(i);
+        }
         self.update_horizons();
+    }
+
+    /// Rebuild the neighbour list of particle `i` from the cell grid: every other body
+    /// (and periodic image) within `LIST_GAP` of it now, and enter `i` in the lists of
+    /// those bodies. Invariant: whenever two bodies, neither of them in provable free
+    /// fall, are within `INTERACT_GAP` of each other, each is in the other's list. Proof:
+    /// let `T` be the last rebuild of either list; every particle not falling stays
+    /// within `SKIN` of the position of its last rebuild (it is rebuilt on leaving), so
+    /// since `T` the rebuilt one moved at most `SKIN` and the other at most `2 SKIN`; the
+    /// gap of the pair at `T` was at most `INTERACT_GAP + 3 SKIN`, so `T`'s query found
+    /// it, and entries leave a list only at its own rebuild. A falling particle is not
+    /// rebuilt while it falls (nothing active comes near it) and is rebuilt when it
+    /// stops. Lists may hold stale entries (bodies that moved away); they cost a table
+    /// look-up that finds nothing. A list that grew much since its rebuild is rebuilt.
+    fn refresh(&mut self, i: usize) {
+        self.refresh_one(i);
+        while let Some(j) = self.pending.pop() {
+            let j = j as usize;
+            if self.nbrs[j].len() > self.nbr_cap(j) {
+                self.refresh_one(j);
+            }
+        }
+    }
+
+    #[inline]
+    fn nbr_cap(&self, j: usize) -> usize {
+        2 * self.nbr_base[j] + 32
+    }
+
+    fn refresh_one(&mut self, i: usize) {
+        self.anchor[i] = self.upos[i];
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let mut list = std::mem::take(&mut self.nbrs[i]);
+        list.clear();
+        {
+            let shapes = &self.cache.shapes;
+            let upos = &self.upos;
+            let a = &shapes[s];
+            let ui = upos[i];
+            let id = i as u32;
+            self.grid.query(p, a.ext, LIST_GAP, |r, d| {
+                if r.id == id {
+                    return;
+                }
+                let sep = separation(a, &shapes[r.shape as usize], d);
+                if sep[0] <= LIST_GAP && sep[1] <= LIST_GAP && sep[2] <= LIST_GAP {
+                    let uj = upos[r.id as usize];
+                    list.push(Nb {
+                        j: r.id,
+                        shape: r.shape,
+                        sx: d[0] - (uj[0] - ui[0]),
+                        sy: d[1] - (uj[1] - ui[1]),
+                    });
+                }
+            });
+        }
+        for nb in &list {
+            let j = nb.j as usize;
+            let back = Nb {
+                j: i as u32,
+                shape: s as u32,
+                sx: -nb.sx,
+                sy: -nb.sy,
+            };
+            let other = &mut self.nbrs[j];
+            if !other.contains(&back) {
+                other.push(back);
+                if other.len() > 2 * self.nbr_base[j] + 32 {
+                    self.pending.push(j as u32);
+                }
+            }
+        }
+        self.nbr_base[i] = list.len();
+        self.nbrs[i] = list;
+    }
+
+    /// Particle `i` leaves provable free fall.
+    fn stop_falling(&mut self, i: usize) {
+        self.falling[i] = false;
+        self.refresh(i);
     }
 
     fn empty(params: &PackParams, spec: &BedSpec) -> Result<(Bed, Vec<usize>)> {
@@ -325,7 +462,8 @@ impl Bed {
             .collect();
         let exts: Vec<i32> = shapes.iter().map(|s| s.ext).collect();
         let counts: Vec<usize> = classes.iter().map(|c| c.1).collect();
-        let bed = Bed {
+        let touch = touch_bounds(&shapes);
+        let mut bed = Bed {
             params: params.clone(),
             spec: spec.clone(),
             dims,
@@ -333,6 +471,12 @@ impl Bed {
             grid: Grid::new(dims, &exts),
             shape_of: Vec::new(),
             pos: Vec::new(),
+            upos: Vec::new(),
+            anchor: Vec::new(),
+            nbrs: Vec::new(),
+            nbr_base: Vec::new(),
+            pending: Vec::new(),
+            touch: Vec::new(),
             falling: Vec::new(),
             fall_until: Vec::new(),
             next_try: Vec::new(),
@@ -357,6 +501,7 @@ impl Bed {
             tops: Vec::new(),
             diag: [0; 6],
         };
+        bed.touch = touch;
         Ok((bed, counts))
     }
 
@@ -490,7 +635,17 @@ impl Bed {
             self.height_sum += m[2] as i64;
         }
         self.pos[i] = new;
+        let u = &mut self.upos[i];
+        for k in 0..3 {
+            u[k] += m[k];
+        }
         self.moves += 1;
+        if !self.falling[i] {
+            let (u, a) = (self.upos[i], self.anchor[i]);
+            if (0..3).any(|k| (u[k] - a[k]).abs() > SKIN) {
+                self.refresh(i);
+            }
+        }
     }
 
     /// Contacts, forces, friction and the move of one particle. Returns true if it moved.
@@ -503,13 +658,22 @@ impl Bed {
         let mut area = [0u64; 6];
         {
             let cache = &mut self.cache;
-            let ext = cache.shapes[s].ext;
-            self.grid.query(p, ext, INTERACT_GAP, |r, d| {
-                if r.id == id && d == [0, 0, 0] {
-                    return;
+            let up = self.upos[i];
+            let ns = cache.shapes.len();
+            let touch = &self.touch[s * ns..(s + 1) * ns];
+            for nb in &self.nbrs[i] {
+                let q = self.upos[nb.j as usize];
+                let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+                let (off, bound) = touch[nb.shape as usize];
+                let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+                let r2 = v[0] as i64 * v[0] as i64
+                    + v[1] as i64 * v[1] as i64
+                    + v[2] as i64 * v[2] as i64;
+                if r2 > bound {
+                    continue;
                 }
-                if let Some(e) = cache.get(s, r.shape as usize, d) {
-                    debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {} overlap", r.id);
+                if let Some(e) = cache.get(s, nb.shape as usize, d) {
+                    debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {} overlap", nb.j);
                     if e.mask != 0 {
                         blocked |= e.mask;
                         for k in 0..6 {
@@ -519,7 +683,32 @@ impl Bed {
                         }
                     }
                 }
+            }
+        }
+        #[cfg(debug_assertions)]
+        {
+            // The neighbour list finds what a scan of the cell grid finds.
+            let cache = &mut self.cache;
+            let ext = cache.shapes[s].ext;
+            let (mut b2, mut a2) = (0u32, [0u64; 6]);
+            self.grid.query(p, ext, INTERACT_GAP, |r, d| {
+                if r.id == id && d == [0, 0, 0] {
+                    return;
+                }
+                if let Some(e) = cache.get(s, r.shape as usize, d) {
+                    b2 |= e.mask;
+                    for k in 0..6 {
+                        if e.mask & FACE_BITS[k] != 0 {
+                            a2[k] += e.area[k] as u64;
+                        }
+                    }
+                }
             });
+            assert_eq!(
+                (blocked, area),
+                (b2, a2),
+                "neighbour list of {i} incomplete"
+            );
         }
         let touching = blocked != 0;
         let sh = &self.cache.shapes[s];
@@ -807,19 +996,18 @@ impl Bed {
         let t = self.t;
         let mut nb = Vec::new();
         self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
-        let b = &self.cache.shapes[s];
         for &(j, d) in &nb {
             let j = j as usize;
             if !(self.falling[j] && self.fall_until[j] > t) {
                 continue;
             }
-            let a = &self.cache.shapes[self.shape_of[j]];
-            let c = pair_clear(a, b, [-d[0], -d[1], -d[2]]);
+            let shapes = &self.cache.shapes;
+            let c = pair_clear(&shapes[self.shape_of[j]], &shapes[s], [-d[0], -d[1], -d[2]]);
             let until = t.saturating_add(c);
             if until < self.fall_until[j] {
                 self.fall_until[j] = until;
                 if c == 0 {
-                    self.falling[j] = false;
+                    self.stop_falling(j);
                     self.next_try[j] = t + RETRY;
                     work.push(j);
                 }
@@ -842,7 +1030,7 @@ impl Bed {
                 match self.horizon(i) {
                     Some(h) => self.fall_until[i] = t + h,
                     None => {
-                        self.falling[i] = false;
+                        self.stop_falling(i);
                         self.next_try[i] = t + RETRY;
                         work.push(i);
                     }

@@ -128,9 +128,9 @@ impl Grid {
             // z: walls, clamp.
             let z0 = (p[2] - r).max(0) / l.side;
             let z1 = (p[2] + r).min(self.dims[2] - 1) / l.side;
-            let mut xs = [(0, 0, 0); 3];
+            let mut xs = [(0, 0, 0); MAX_IMAGES];
             let nxs = images(p[0], r, self.dims[0], l.side, &mut xs);
-            let mut ys = [(0, 0, 0); 3];
+            let mut ys = [(0, 0, 0); MAX_IMAGES];
             let nys = images(p[1], r, self.dims[1], l.side, &mut ys);
             for &(cx0, cx1, sx) in &xs[..nxs] {
                 for &(cy0, cy1, sy) in &ys[..nys] {
@@ -150,17 +150,24 @@ impl Grid {
     }
 }
 
-/// Split the periodic range [p - r, p + r] on an axis of length n into at most three
-/// images: (first cell, last cell, shift to add to a member's coordinate).
+/// Most periodic images of a query range on one axis. The widest query, a neighbour
+/// list rebuild (`2 (ext + emax + 8) + 1` voxels) in the narrowest box allowed
+/// (`2 emax + 4`), spans fewer than 6.
+const MAX_IMAGES: usize = 8;
+
+/// Split the periodic range [p - r, p + r] on an axis of length n into its images
+/// (at most `MAX_IMAGES`): (first cell, last cell, shift to add to a member's
+/// coordinate).
 #[inline]
-fn images(p: i32, r: i32, n: i32, side: i32, out: &mut [(i32, i32, i32); 3]) -> usize {
+fn images(p: i32, r: i32, n: i32, side: i32, out: &mut [(i32, i32, i32); MAX_IMAGES]) -> usize {
     let lo = p - r;
     let hi = p + r;
     let k0 = lo.div_euclid(n);
     let k1 = hi.div_euclid(n);
     let mut m = 0;
     for k in k0..=k1 {
-        if m == 3 {
+        if m == MAX_IMAGES {
+            debug_assert!(false, "query range wider than {MAX_IMAGES} images");
             break;
         }
         let a = lo.max(k * n) - k * n;
