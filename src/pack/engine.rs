@@ -5,7 +5,7 @@ use super::cache::PairCache;
 use super::grid::Grid;
 use super::measure::{self, Measures};
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
-use super::shape::{separation, shift_bit, Shape, FACE_BITS, REST_BIT};
+use super::shape::{separation, shift_bit, PairEntry, Shape, FACE_BITS, REST_BIT};
 use super::{BedSpec, ClassCount, Mode, PackParams, PackResult, StopReason};
 use crate::error::{Error, Result};
 use crate::grain::MOVES;
@@ -80,6 +80,7 @@ pub struct Bed {
     fall_until: Vec<u64>,
     next_try: Vec<u64>,
     lonely: Vec<bool>,
+    cand: Vec<bool>,
     profile: Vec<i64>,
     height_sum: i64,
     t: u64,
@@ -111,6 +112,14 @@ fn z_moves(mz: i32) -> u32 {
     }
     m
 }
+
+/// Index of the move `-z` in `MOVES`.
+const DOWN: usize = 12;
+/// Mask bits that can turn a grain's move away from `-z`: contacts on the x and y faces
+/// (sideways forces, friction on z) and on the `-z` face (blocks `-z`, pushes up). A
+/// contact on `+z` only pushes down; blocked diagonal moves matter only when the best
+/// move is blocked.
+const DISTURB: u32 = FACE_BITS[0] | FACE_BITS[1] | FACE_BITS[2] | FACE_BITS[3] | FACE_BITS[5];
 
 const INV_SQRT3: f64 = 0.577_350_269_189_625_8;
 
@@ -316,6 +325,7 @@ impl Bed {
         self.fall_until = vec![0; n];
         self.next_try = vec![0; n];
         self.lonely = vec![true; n];
+        self.cand = vec![false; n];
         self.order = (0..n as u32).collect();
         self.upos = self.pos.clone();
         self.anchor = self.pos.clone();
@@ -481,6 +491,7 @@ impl Bed {
             fall_until: Vec::new(),
             next_try: Vec::new(),
             lonely: Vec::new(),
+            cand: Vec::new(),
             profile: vec![0; dims[2] as usize],
             height_sum: 0,
             t: 0,
@@ -650,10 +661,32 @@ impl Bed {
 
     /// Contacts, forces, friction and the move of one particle. Returns true if it moved.
     fn process(&mut self, i: usize) -> bool {
+        let (blocked, area) = self.contacts_of(i);
+        #[cfg(debug_assertions)]
+        {
+            // The neighbour list finds what a scan of the cell grid finds.
+            assert_eq!(
+                (blocked, area),
+                self.contacts_by_grid(i),
+                "neighbour list of {i} incomplete"
+            );
+        }
+        let (chosen, quiet) = self.decide(i, blocked, area);
+        self.lonely[i] = quiet;
+        match chosen {
+            Some(k) => {
+                self.apply_move(i, MOVES[k]);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Union of the masks of the bodies in touch with particle `i` and their D2 areas
+    /// on the blocked faces, from its neighbour list.
+    #[inline]
+    fn contacts_of(&mut self, i: usize) -> (u32, [u64; 6]) {
         let s = self.shape_of[i];
-        let p = self.pos[i];
-        let id = i as u32;
-        let t = self.t;
         let mut blocked = 0u32;
         let mut area = [0u64; 6];
         {
@@ -685,32 +718,45 @@ impl Bed {
                 }
             }
         }
-        #[cfg(debug_assertions)]
-        {
-            // The neighbour list finds what a scan of the cell grid finds.
-            let cache = &mut self.cache;
-            let ext = cache.shapes[s].ext;
-            let (mut b2, mut a2) = (0u32, [0u64; 6]);
-            self.grid.query(p, ext, INTERACT_GAP, |r, d| {
-                if r.id == id && d == [0, 0, 0] {
-                    return;
-                }
-                if let Some(e) = cache.get(s, r.shape as usize, d) {
-                    b2 |= e.mask;
-                    for k in 0..6 {
-                        if e.mask & FACE_BITS[k] != 0 {
-                            a2[k] += e.area[k] as u64;
-                        }
+        (blocked, area)
+    }
+
+    /// [`Bed::contacts_of`] by a scan of the cell grid (debug checks).
+    #[cfg(debug_assertions)]
+    fn contacts_by_grid(&mut self, i: usize) -> (u32, [u64; 6]) {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let id = i as u32;
+        let cache = &mut self.cache;
+        let ext = cache.shapes[s].ext;
+        let (mut b2, mut a2) = (0u32, [0u64; 6]);
+        self.grid.query(p, ext, INTERACT_GAP, |r, d| {
+            if r.id == id && d == [0, 0, 0] {
+                return;
+            }
+            if let Some(e) = cache.get(s, r.shape as usize, d) {
+                b2 |= e.mask;
+                for k in 0..6 {
+                    if e.mask & FACE_BITS[k] != 0 {
+                        a2[k] += e.area[k] as u64;
                     }
                 }
-            });
-            assert_eq!(
-                (blocked, area),
-                (b2, a2),
-                "neighbour list of {i} incomplete"
-            );
-        }
-        let touching = blocked != 0;
+            }
+        });
+        (b2, a2)
+    }
+
+    /// Walls, forces, friction and the choice of move of particle `i` given its contacts
+    /// (no state changes): the move index, and whether the particle was quiet (a
+    /// candidate for free fall: no wall, no contact that pushes it other than from
+    /// above, and it chose `-z`).
+    #[inline]
+    fn decide(&self, i: usize, mut blocked: u32, mut area: [u64; 6]) -> (Option<usize>, bool) {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let id = i as u32;
+        let t = self.t;
+        let disturbed = blocked & DISTURB != 0;
         let sh = &self.cache.shapes[s];
         let mut wall = false;
         if p[2] + sh.lo[2] == 0 {
@@ -792,15 +838,7 @@ impl Bed {
                 });
             }
         }
-        const DOWN: usize = 12;
-        self.lonely[i] = !touching && !wall && chosen == Some(DOWN);
-        match chosen {
-            Some(k) => {
-                self.apply_move(i, MOVES[k]);
-                true
-            }
-            None => false,
-        }
+        (chosen, !disturbed && !wall && chosen == Some(DOWN))
     }
 
     /// Run one iteration.
@@ -828,6 +866,16 @@ impl Bed {
             let i = self.order[k] as usize;
             if self.falling[i] && self.fall_until[i] > self.t {
                 debug_assert!(self.pos[i][2] + self.cache.shapes[self.shape_of[i]].lo[2] >= 1);
+                #[cfg(debug_assertions)]
+                {
+                    // The skip is exact: computed, the move would be -z.
+                    let (b, a) = self.contacts_by_grid(i);
+                    assert_eq!(
+                        self.decide(i, b, a).0,
+                        Some(DOWN),
+                        "falling {i} would not fall"
+                    );
+                }
                 self.apply_move(i, [0, 0, -1]);
                 moved += 1;
                 falling += 1;
@@ -945,7 +993,27 @@ impl Bed {
             .count()
     }
 
-    fn horizon(&mut self, i: usize) -> Option<u64> {
+    /// True when two bodies that both fall, `j` at offset `d` from `i` at the start of
+    /// an iteration, cannot turn each other's move away from `-z`, whichever of the two
+    /// moves first: at `i`'s turn `j` is at `d` or `d - z`, at `j`'s turn `i` is at `-d`
+    /// or `-d - z`, and none of these four masks holds a `DISTURB` bit. (Both move `-z`
+    /// every iteration, so `d` is the same at every iteration start.)
+    fn cofall_ok(&mut self, si: usize, sj: usize, d: [i32; 3]) -> bool {
+        if static_clear(&self.cache.shapes[si], &self.cache.shapes[sj], d) {
+            return true;
+        }
+        let m = |e: Option<PairEntry>| e.map_or(0, |e| e.mask);
+        let m1 = m(self.cache.get(si, sj, d));
+        let m2 = m(self.cache.get(si, sj, [d[0], d[1], d[2] - 1]));
+        let m3 = m(self.cache.get(sj, si, [-d[0], -d[1], -d[2]]));
+        let m4 = m(self.cache.get(sj, si, [-d[0], -d[1], -d[2] - 1]));
+        (m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0
+    }
+
+    /// Horizon of candidate `i` at the start of iteration `t` (0: it cannot fall now).
+    /// Other candidates that can fall with `i` at their present offset are not counted
+    /// but pushed to `partners` with the bound that applies if they do not fall.
+    fn horizon(&mut self, i: usize, partners: &mut Vec<(u32, u32, u64)>) -> u64 {
         let s = self.shape_of[i];
         let p = self.pos[i];
         let t = self.t;
@@ -955,28 +1023,33 @@ impl Bed {
         self.diag[0] += 1;
         if zb < 2 || zt > self.dims[2] - 2 {
             self.diag[1] += 1;
-            return None;
+            return 0;
         }
         let mut h = (zb - 1) as u64;
         h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
         let mut nb = std::mem::take(&mut self.scratch);
         nb.clear();
         self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
-        let a = &self.cache.shapes[s];
         for &(j, d) in &nb {
             let j = j as usize;
-            let b = &self.cache.shapes[self.shape_of[j]];
+            let sj = self.shape_of[j];
             if self.falling[j] && self.fall_until[j] > t {
-                if !static_clear(a, b, d) {
+                if !self.cofall_ok(s, sj, d) {
                     self.diag[2] += 1;
                     h = 0;
                     break;
                 }
             } else {
-                h = h.min(pair_clear(a, b, d));
-                if h == 0 {
-                    self.diag[3] += 1;
-                    break;
+                let shapes = &self.cache.shapes;
+                let c = pair_clear(&shapes[s], &shapes[sj], d);
+                if c < h && j != i && self.cand[j] && self.cofall_ok(s, sj, d) {
+                    partners.push((j as u32, i as u32, c));
+                } else {
+                    h = h.min(c);
+                    if h == 0 {
+                        self.diag[3] += 1;
+                        break;
+                    }
                 }
             }
         }
@@ -985,7 +1058,7 @@ impl Bed {
             self.diag[4] += 1;
             self.diag[5] += h;
         }
-        (h >= 1).then_some(h)
+        h
     }
 
     /// Particle `i` just stopped falling: bound the horizons of the falling bodies near
@@ -1016,37 +1089,79 @@ impl Bed {
     }
 
     /// Start, renew or end provable free fall at the start of iteration `t`.
+    ///
+    /// Candidates: falling particles whose horizon ends now, and quiet particles (last
+    /// computed move `-z` with no disturbing contact) due for a try. Every candidate's
+    /// horizon is bounded by the floor, by the active bodies near it (`pair_clear`) and
+    /// requires every falling body near it to be a compatible co-faller (`cofall_ok`).
+    /// Candidates that are compatible co-fallers of each other are certified together:
+    /// when one fails, the bound of the pair applies to the other, transitively. A
+    /// falling particle that is not renewed clamps the falling bodies near it.
     fn update_horizons(&mut self) {
         if !self.skip {
             return;
         }
         let t = self.t;
+        let n = self.pos.len();
+        let mut cands: Vec<u32> = Vec::new();
+        for i in 0..n {
+            let c = if self.falling[i] {
+                self.fall_until[i] <= t
+            } else {
+                self.lonely[i] && self.next_try[i] <= t
+            };
+            if c {
+                cands.push(i as u32);
+                self.cand[i] = true;
+            }
+        }
+        let mut hs = vec![0u64; n];
+        let mut partners: Vec<(u32, u32, u64)> = Vec::new();
+        for &i in &cands {
+            let i = i as usize;
+            hs[i] = self.horizon(i, &mut partners);
+        }
+        // partners: (partner j, candidate k, bound on k if j does not fall); failures
+        // propagate from j to k.
+        partners.sort_unstable();
+        let mut failed: Vec<u32> = cands
+            .iter()
+            .copied()
+            .filter(|&i| hs[i as usize] == 0)
+            .collect();
+        while let Some(f) = failed.pop() {
+            let lo = partners.partition_point(|e| e.0 < f);
+            let mut q = lo;
+            while q < partners.len() && partners[q].0 == f {
+                let (_, k, c) = partners[q];
+                let k = k as usize;
+                if hs[k] > 0 && c < hs[k] {
+                    hs[k] = c;
+                    if c == 0 {
+                        failed.push(k as u32);
+                    }
+                }
+                q += 1;
+            }
+        }
         let mut work = Vec::new();
-        for i in 0..self.pos.len() {
-            if self.falling[i] {
-                if self.fall_until[i] > t {
-                    continue;
-                }
-                match self.horizon(i) {
-                    Some(h) => self.fall_until[i] = t + h,
-                    None => {
-                        self.stop_falling(i);
-                        self.next_try[i] = t + RETRY;
-                        work.push(i);
-                    }
-                }
-            } else if self.lonely[i] && self.next_try[i] <= t {
-                match self.horizon(i) {
-                    Some(h) => {
-                        self.falling[i] = true;
-                        self.fall_until[i] = t + h;
-                    }
-                    None => self.next_try[i] = t + RETRY,
-                }
+        for &i in &cands {
+            let i = i as usize;
+            self.cand[i] = false;
+            let h = hs[i];
+            if h >= 1 {
+                self.falling[i] = true;
+                self.fall_until[i] = t + h;
+            } else if self.falling[i] {
+                self.stop_falling(i);
+                self.next_try[i] = t + RETRY;
+                work.push(i);
+            } else {
+                self.next_try[i] = t + RETRY;
             }
-            while let Some(a) = work.pop() {
-                self.clamp(a, &mut work);
-            }
+        }
+        while let Some(a) = work.pop() {
+            self.clamp(a, &mut work);
         }
     }
 
