@@ -68,7 +68,7 @@ impl PairCache {
     /// The entry of shape `b` at offset `d` from shape `a`, or `None` when the
     /// bounding boxes are more than 2 voxels apart on some axis (then nothing
     /// interacts).
-    #[inline]
+    #[inline(always)]
     pub fn get(&mut self, a: usize, b: usize, d: [i32; 3]) -> Option<PairEntry> {
         let slot = a * self.shapes.len() + b;
         if let Some(t) = &self.tables[slot] {
@@ -89,6 +89,29 @@ impl PairCache {
             }
         }
         self.get_slow(a, b, d)
+    }
+
+    /// [`PairCache::get`] without filling: `None` when the entry is not computed yet.
+    #[inline(always)]
+    pub fn peek(&self, a: usize, b: usize, d: [i32; 3]) -> Option<Option<PairEntry>> {
+        let slot = a * self.shapes.len() + b;
+        let t = self.tables[slot].as_ref()?;
+        let mut idx: usize = 0;
+        for k in 0..3 {
+            let u = d[k] - t.lo[k];
+            if u < 0 || u >= t.dims[k] {
+                return Some(None);
+            }
+            idx = idx * t.dims[k] as usize + u as usize;
+        }
+        match &t.store {
+            Store::Dense(v) => match v[idx] {
+                0 => None,
+                1 => Some(Some(PairEntry::default())),
+                k => Some(Some(self.entries[k as usize - 2])),
+            },
+            Store::Sparse(m) => m.get(&(idx as u32)).map(|e| Some(*e)),
+        }
     }
 
     #[cold]

@@ -75,7 +75,13 @@ pub struct Bed {
     /// Per shape pair (a, b): twice the offset of b's centre from a's, and a bound on
     /// four times the squared centre distance of any two bodies whose masks can be
     /// non-zero (see `touch_bounds`).
-    touch: Vec<(i32, i64)>,
+    touch: Vec<(i32, i64, i64)>,
+    /// Rank of each particle in the order of the current iteration, and its level in
+    /// the parallel schedule.
+    rank: Vec<u32>,
+    level: Vec<u32>,
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    workers: usize,
     falling: Vec<bool>,
     fall_until: Vec<u64>,
     next_try: Vec<u64>,
@@ -99,7 +105,7 @@ pub struct Bed {
     /// Diagnostic counters of the free-fall bookkeeping: isolation tests, failed at a
     /// wall, failed near a falling body, failed near an active body, succeeded, and the
     /// sum of the horizons granted.
-    pub diag: [u64; 6],
+    pub diag: [u64; 10],
 }
 
 /// Mask of the 9 moves with the given z component.
@@ -113,6 +119,23 @@ fn z_moves(mz: i32) -> u32 {
     m
 }
 
+/// Beds with fewer particles run sequentially (small in debug builds, so that the
+/// tests run the parallel schedule).
+const PAR_MIN: usize = if cfg!(debug_assertions) { 16 } else { 256 };
+/// Levels with fewer particles are computed on the calling thread.
+const PAR_LEVEL_MIN: usize = if cfg!(debug_assertions) { 4 } else { 64 };
+
+/// The computed move of one particle (parallel schedule).
+#[derive(Debug, Clone, Copy)]
+struct Decision {
+    chosen: Option<usize>,
+    quiet: bool,
+    #[cfg_attr(not(debug_assertions), allow(dead_code))]
+    blocked: u32,
+    #[cfg_attr(not(debug_assertions), allow(dead_code))]
+    area: [u64; 6],
+}
+
 /// Index of the move `-z` in `MOVES`.
 const DOWN: usize = 12;
 /// Mask bits that can turn a grain's move away from `-z`: contacts on the x and y faces
@@ -120,6 +143,26 @@ const DOWN: usize = 12;
 /// contact on `+z` only pushes down; blocked diagonal moves matter only when the best
 /// move is blocked.
 const DISTURB: u32 = FACE_BITS[0] | FACE_BITS[1] | FACE_BITS[2] | FACE_BITS[3] | FACE_BITS[5];
+
+/// Per axis, the mask of the moves with a component along it.
+const AXIS_MOVES: [u32; 3] = axis_moves();
+
+const fn axis_moves() -> [u32; 3] {
+    let mut out = [0u32; 3];
+    let mut k = 0;
+    while k < 26 {
+        let m = MOVES[k];
+        let mut a = 0;
+        while a < 3 {
+            if m[a] != 0 {
+                out[a] |= 1 << k;
+            }
+            a += 1;
+        }
+        k += 1;
+    }
+    out
+}
 
 const INV_SQRT3: f64 = 0.577_350_269_189_625_8;
 
@@ -180,12 +223,13 @@ fn pair_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> u64 {
     axis.max(eu)
 }
 
-/// Per shape pair `(a, b)` (index `a * n + b`): `(2 (centre_b - centre_a), bound)` such
-/// that two bodies whose centres are `v` apart can have a non-zero mask only if
+/// Per shape pair `(a, b)` (index `a * n + b`): `(2 (centre_b - centre_a), bound, meet)`
+/// such that two bodies whose centres are `v` apart can have a non-zero mask only if
 /// `|2 v|^2 <= bound`. A mask bit needs two voxels at Chebyshev distance 1 or less, so
 /// Euclidean distance `sqrt 3` or less, and every voxel is within `reach` of its
-/// centre: `|v| <= reach_a + reach_b + sqrt 3`. The bound is rounded up.
-fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64)> {
+/// centre: `|v| <= reach_a + reach_b + sqrt 3`. `meet` is the same with one more move
+/// of either body (`+ sqrt 3`): the parallel schedule's conflict test. Rounded up.
+fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
     let mut out = Vec::with_capacity(shapes.len() * shapes.len());
     for a in shapes {
         for b in shapes {
@@ -193,7 +237,9 @@ fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64)> {
             debug_assert_eq!(off as f64, 2.0 * (b.centre - a.centre));
             let r = a.reach + b.reach + 3f64.sqrt();
             let bound = (4.0 * r * r * (1.0 + 1e-9)).ceil() as i64 + 1;
-            out.push((off, bound));
+            let r = r + 3f64.sqrt();
+            let meet = (4.0 * r * r * (1.0 + 1e-9)).ceil() as i64 + 1;
+            out.push((off, bound, meet));
         }
     }
     out
@@ -326,6 +372,8 @@ impl Bed {
         self.next_try = vec![0; n];
         self.lonely = vec![true; n];
         self.cand = vec![false; n];
+        self.rank = vec![0; n];
+        self.level = vec![0; n];
         self.order = (0..n as u32).collect();
         self.upos = self.pos.clone();
         self.anchor = self.pos.clone();
@@ -487,6 +535,10 @@ impl Bed {
             nbr_base: Vec::new(),
             pending: Vec::new(),
             touch: Vec::new(),
+            rank: Vec::new(),
+            level: Vec::new(),
+            pool: None,
+            workers: 1,
             falling: Vec::new(),
             fall_until: Vec::new(),
             next_try: Vec::new(),
@@ -510,9 +562,21 @@ impl Bed {
             scratch: Vec::new(),
             mean_diameter: 0.0,
             tops: Vec::new(),
-            diag: [0; 6],
+            diag: [0; 10],
         };
         bed.touch = touch;
+        match params.threads {
+            0 => bed.workers = rayon::current_num_threads(),
+            1 => {}
+            k => {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(k)
+                    .build()
+                    .map_err(|e| Error::invalid("threads", e.to_string()))?;
+                bed.pool = Some(std::sync::Arc::new(pool));
+                bed.workers = k;
+            }
+        }
         Ok((bed, counts))
     }
 
@@ -697,7 +761,7 @@ impl Bed {
             for nb in &self.nbrs[i] {
                 let q = self.upos[nb.j as usize];
                 let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
-                let (off, bound) = touch[nb.shape as usize];
+                let (off, bound, _) = touch[nb.shape as usize];
                 let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
                 let r2 = v[0] as i64 * v[0] as i64
                     + v[1] as i64 * v[1] as i64
@@ -773,8 +837,9 @@ impl Bed {
         let g = self.gforce[s];
         let mut f = [0.0, 0.0, -g];
         let vib = self.params.vibration * g;
+        let noise = self.noise.at(t);
         if vib > 0.0 {
-            let dir = (self.noise.bits(t, id, SLOT_VIBRATION) % 4) as usize;
+            let dir = (noise.bits(id, SLOT_VIBRATION) % 4) as usize;
             f[dir / 2] += if dir % 2 == 0 { vib } else { -vib };
         }
         let (ce, sv) = self.params.effective_ce_sv();
@@ -782,7 +847,7 @@ impl Bed {
         if ce * sv > 0.0 {
             for k in 0..6 {
                 if blocked & FACE_BITS[k] != 0 && area[k] > 0 {
-                    let pk = ce * (area[k] as f64 / 6.0).sqrt() * sv * self.noise.speed(t, id, k);
+                    let pk = ce * (area[k] as f64 / 6.0).sqrt() * sv * noise.speed(id, k);
                     let ax = k / 2;
                     f[ax] += if k % 2 == 0 { -pk } else { pk };
                     psum[ax] += pk;
@@ -800,28 +865,28 @@ impl Bed {
             }
         }
         // The move (Eq. 8): argmax of F.n, random ties; guarded next best if blocked.
-        let score = |m: [i32; 3]| {
-            (f[0] * m[0] as f64 + f[1] * m[1] as f64 + f[2] * m[2] as f64) * inv_norm(m)
-        };
-        let noise = self.noise;
-        let pick = |eligible: &dyn Fn(usize) -> bool| -> Option<usize> {
+        let mut sc = [0.0f64; 26];
+        for (k, m) in MOVES.iter().enumerate() {
+            sc[k] = (f[0] * m[0] as f64 + f[1] * m[1] as f64 + f[2] * m[2] as f64) * inv_norm(*m);
+        }
+        let pick = |eligible: u32| -> Option<usize> {
             let mut best: Option<(usize, f64, Option<u64>)> = None;
-            for (k, &m) in MOVES.iter().enumerate() {
-                if !eligible(k) {
-                    continue;
-                }
-                let sc = score(m);
+            let mut rest = eligible;
+            while rest != 0 {
+                let k = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                let sk = sc[k];
                 match &mut best {
-                    None => best = Some((k, sc, None)),
+                    None => best = Some((k, sk, None)),
                     Some((bk, bs, bt)) => {
-                        if sc > *bs {
-                            best = Some((k, sc, None));
-                        } else if sc == *bs {
+                        if sk > *bs {
+                            best = Some((k, sk, None));
+                        } else if sk == *bs {
                             let tb =
-                                *bt.get_or_insert_with(|| noise.bits(t, id, SLOT_TIE + *bk as u32));
-                            let tk = noise.bits(t, id, SLOT_TIE + k as u32);
+                                *bt.get_or_insert_with(|| noise.bits(id, SLOT_TIE + *bk as u32));
+                            let tk = noise.bits(id, SLOT_TIE + k as u32);
                             if tk > tb {
-                                best = Some((k, sc, Some(tk)));
+                                best = Some((k, sk, Some(tk)));
                             }
                         }
                     }
@@ -829,16 +894,205 @@ impl Bed {
             }
             best.filter(|b| b.1 > 0.0).map(|b| b.0)
         };
-        let mut chosen = pick(&|_| true);
+        const ALL_MOVES: u32 = (1 << 26) - 1;
+        let mut chosen = pick(ALL_MOVES);
         if let Some(k) = chosen {
             if blocked & (1 << k) != 0 {
-                chosen = pick(&|k| {
-                    let m = MOVES[k];
-                    blocked & (1 << k) == 0 && (0..3).all(|a| !(stuck[a] && m[a] != 0))
-                });
+                let mut eligible = ALL_MOVES & !blocked;
+                for a in 0..3 {
+                    if stuck[a] {
+                        eligible &= !AXIS_MOVES[a];
+                    }
+                }
+                chosen = pick(eligible);
             }
         }
         (chosen, !disturbed && !wall && chosen == Some(DOWN))
+    }
+
+    /// Contacts of particle `i` from its neighbour list without filling the pair cache
+    /// (`None` when an entry is missing), and its decision.
+    #[inline]
+    fn try_decide(&self, i: usize) -> Option<Decision> {
+        let s = self.shape_of[i];
+        let mut blocked = 0u32;
+        let mut area = [0u64; 6];
+        let cache = &self.cache;
+        let up = self.upos[i];
+        let ns = cache.shapes.len();
+        let touch = &self.touch[s * ns..(s + 1) * ns];
+        for nb in &self.nbrs[i] {
+            let q = self.upos[nb.j as usize];
+            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+            let (off, bound, _) = touch[nb.shape as usize];
+            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+            let r2 =
+                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
+            if r2 > bound {
+                continue;
+            }
+            if let Some(e) = cache.peek(s, nb.shape as usize, d)? {
+                if e.mask != 0 {
+                    blocked |= e.mask;
+                    for k in 0..6 {
+                        if e.mask & FACE_BITS[k] != 0 {
+                            area[k] += e.area[k] as u64;
+                        }
+                    }
+                }
+            }
+        }
+        let (chosen, quiet) = self.decide(i, blocked, area);
+        Some(Decision {
+            chosen,
+            quiet,
+            blocked,
+            area,
+        })
+    }
+
+    /// One iteration on the parallel schedule (see `formats/engine.md`): the particles
+    /// in provable free fall move first (they meet nobody this iteration); every other
+    /// particle gets a level, one more than the highest level of the earlier-ranked
+    /// particles it may meet (bodies within one move of touching); the particles of one
+    /// level are computed in parallel against the same state and their moves applied
+    /// in rank order, level after level. Each particle sees exactly the positions it
+    /// sees in the sequential order, so the bed does not depend on the thread count.
+    fn step_parallel(&mut self) -> (usize, usize) {
+        let n = self.pos.len();
+        let t = self.t;
+        let mut moved = 0;
+        let mut falling = 0;
+        for (k, &i) in self.order.iter().enumerate() {
+            self.rank[i as usize] = k as u32;
+        }
+        let mut active: Vec<u32> = Vec::with_capacity(n);
+        for k in 0..n {
+            let i = self.order[k] as usize;
+            if self.falling[i] && self.fall_until[i] > t {
+                #[cfg(debug_assertions)]
+                {
+                    let (b, a) = self.contacts_by_grid(i);
+                    assert_eq!(
+                        self.decide(i, b, a).0,
+                        Some(DOWN),
+                        "falling {i} would not fall"
+                    );
+                }
+                self.apply_move(i, [0, 0, -1]);
+                moved += 1;
+                falling += 1;
+            } else {
+                active.push(i as u32);
+            }
+        }
+        let ns = self.cache.shapes.len();
+        let mut top = 0u32;
+        for &i in &active {
+            let i = i as usize;
+            let s = self.shape_of[i];
+            let ri = self.rank[i];
+            let up = self.upos[i];
+            let touch = &self.touch[s * ns..(s + 1) * ns];
+            let a = &self.cache.shapes[s];
+            let mut l = 0u32;
+            for nb in &self.nbrs[i] {
+                let j = nb.j as usize;
+                if self.rank[j] >= ri || (self.falling[j] && self.fall_until[j] > t) {
+                    continue;
+                }
+                let q = self.upos[j];
+                let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+                let (off, _, meet) = touch[nb.shape as usize];
+                let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+                let r2 = v[0] as i64 * v[0] as i64
+                    + v[1] as i64 * v[1] as i64
+                    + v[2] as i64 * v[2] as i64;
+                if r2 > meet {
+                    continue;
+                }
+                let sep = separation(a, &self.cache.shapes[nb.shape as usize], d);
+                if sep.iter().any(|&v| v > INTERACT_GAP) {
+                    continue;
+                }
+                l = l.max(self.level[j] + 1);
+            }
+            self.level[i] = l;
+            top = top.max(l);
+        }
+        // Bucket by level, keeping rank order within a level.
+        let mut start = vec![0usize; top as usize + 2];
+        for &i in &active {
+            start[self.level[i as usize] as usize + 1] += 1;
+        }
+        for l in 0..=top as usize {
+            start[l + 1] += start[l];
+        }
+        let mut fill = start.clone();
+        let mut bucket = vec![0u32; active.len()];
+        for &i in &active {
+            let l = self.level[i as usize] as usize;
+            bucket[fill[l]] = i;
+            fill[l] += 1;
+        }
+        let mut res: Vec<Option<Decision>> = Vec::new();
+        self.diag[6] += 1;
+        self.diag[7] += top as u64 + 1;
+        for l in 0..=top as usize {
+            let members = &bucket[start[l]..start[l + 1]];
+            if members.len() >= PAR_LEVEL_MIN {
+                self.diag[8] += 1;
+                self.diag[9] += members.len() as u64;
+            }
+            if members.len() >= PAR_LEVEL_MIN {
+                let this = &*self;
+                let mut run = || {
+                    use rayon::prelude::*;
+                    members
+                        .par_iter()
+                        .with_min_len(16)
+                        .map(|&i| this.try_decide(i as usize))
+                        .collect_into_vec(&mut res);
+                };
+                match &self.pool {
+                    Some(p) => p.install(run),
+                    None => run(),
+                }
+            } else {
+                res.clear();
+                res.resize(members.len(), None);
+            }
+            for (k, &i) in members.iter().enumerate() {
+                let i = i as usize;
+                let dec = match res[k] {
+                    Some(dec) => dec,
+                    None => {
+                        let (blocked, area) = self.contacts_of(i);
+                        let (chosen, quiet) = self.decide(i, blocked, area);
+                        Decision {
+                            chosen,
+                            quiet,
+                            blocked,
+                            area,
+                        }
+                    }
+                };
+                #[cfg(debug_assertions)]
+                {
+                    assert_eq!(
+                        (dec.blocked, dec.area),
+                        self.contacts_by_grid(i),
+                        "neighbour list of {i} incomplete"
+                    );
+                }
+                self.lonely[i] = dec.quiet;
+                if let Some(m) = dec.chosen {
+                    self.apply_move(i, MOVES[m]);
+                    moved += 1;
+                }
+            }
+        }
+        (moved, falling)
     }
 
     /// Run one iteration.
@@ -862,7 +1116,14 @@ impl Bed {
         shuffle(&mut self.order, &mut rng);
         let mut moved = 0;
         let mut falling = 0;
-        for k in 0..n {
+        if self.workers > 1 && n >= PAR_MIN {
+            (moved, falling) = self.step_parallel();
+        }
+        for k in 0..if self.workers > 1 && n >= PAR_MIN {
+            0
+        } else {
+            n
+        } {
             let i = self.order[k] as usize;
             if self.falling[i] && self.fall_until[i] > self.t {
                 debug_assert!(self.pos[i][2] + self.cache.shapes[self.shape_of[i]].lo[2] >= 1);

@@ -135,6 +135,28 @@ fn free_fall_skip_is_exact() {
     assert_eq!(run(true), run(false));
 }
 
+/// The parallel schedule gives the sequential bed for any thread count (mono and
+/// polydisperse, with friction, through the fall and the settling).
+#[test]
+fn bed_is_thread_count_independent() {
+    for (rule, classes, cof) in [
+        (Digitisation::Paper, vec![(3, 300)], 0.3),
+        (Digitisation::Genmic, vec![(9, 10), (5, 60), (3, 200)], 0.0),
+    ] {
+        let s = spec([40, 40, 300], rule, &classes);
+        let run = |threads: usize| {
+            let mut p = params(Mode::Contact, cof, 11);
+            p.threads = threads;
+            p.stop.max_iterations = 500;
+            let r = pack::run(&p, &s, &Silent).unwrap();
+            (r.particles, r.iterations, r.moves)
+        };
+        let one = run(1);
+        assert_eq!(one, run(2), "threads 2");
+        assert_eq!(one, run(3), "threads 3");
+    }
+}
+
 /// Shifting the initial state across the periodic x and y boundaries shifts the
 /// result: contacts, moves and wrap are exact through the boundaries.
 #[test]
