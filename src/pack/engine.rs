@@ -125,6 +125,16 @@ const PAR_MIN: usize = if cfg!(debug_assertions) { 16 } else { 256 };
 /// Levels with fewer particles are computed on the calling thread.
 const PAR_LEVEL_MIN: usize = if cfg!(debug_assertions) { 4 } else { 64 };
 
+/// Earlier-ranked conflicts kept inline per particle (parallel schedule).
+const CONFLICTS_MAX: usize = 15;
+
+/// The earlier-ranked particles one particle may meet (parallel schedule).
+#[derive(Debug, Clone, Copy)]
+struct Conflicts {
+    len: u32,
+    js: [u32; CONFLICTS_MAX],
+}
+
 /// The computed move of one particle (parallel schedule).
 #[derive(Debug, Clone, Copy)]
 struct Decision {
@@ -951,6 +961,56 @@ impl Bed {
         })
     }
 
+    /// Call `f(j)` for every earlier-ranked active particle `j` that particle `i` may
+    /// meet this iteration: bodies within one move of touching (centres within `meet`,
+    /// boxes within `INTERACT_GAP`, so in each other's lists).
+    #[inline]
+    fn for_conflicts(&self, i: usize, mut f: impl FnMut(u32)) {
+        let t = self.t;
+        let s = self.shape_of[i];
+        let ns = self.cache.shapes.len();
+        let ri = self.rank[i];
+        let up = self.upos[i];
+        let touch = &self.touch[s * ns..(s + 1) * ns];
+        let a = &self.cache.shapes[s];
+        for nb in &self.nbrs[i] {
+            let j = nb.j as usize;
+            if self.rank[j] >= ri || (self.falling[j] && self.fall_until[j] > t) {
+                continue;
+            }
+            let q = self.upos[j];
+            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+            let (off, _, meet) = touch[nb.shape as usize];
+            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+            let r2 =
+                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
+            if r2 > meet {
+                continue;
+            }
+            let sep = separation(a, &self.cache.shapes[nb.shape as usize], d);
+            if sep.iter().any(|&v| v > INTERACT_GAP) {
+                continue;
+            }
+            f(j as u32);
+        }
+    }
+
+    /// [`Bed::for_conflicts`] into a fixed array (`len > CONFLICTS_MAX`: overflow, the
+    /// caller recomputes).
+    fn conflicts(&self, i: usize) -> Conflicts {
+        let mut c = Conflicts {
+            len: 0,
+            js: [0; CONFLICTS_MAX],
+        };
+        self.for_conflicts(i, |j| {
+            if (c.len as usize) < CONFLICTS_MAX {
+                c.js[c.len as usize] = j;
+            }
+            c.len += 1;
+        });
+        c
+    }
+
     /// One iteration on the parallel schedule (see `formats/engine.md`): the particles
     /// in provable free fall move first (they meet nobody this iteration); every other
     /// particle gets a level, one more than the highest level of the earlier-ranked
@@ -986,36 +1046,36 @@ impl Bed {
                 active.push(i as u32);
             }
         }
-        let ns = self.cache.shapes.len();
+        // The earlier-ranked particles each may meet (computed in parallel: geometry of
+        // the state after the free fallers moved), then the levels in rank order.
+        let mut conf: Vec<Conflicts> = Vec::new();
+        {
+            let this = &*self;
+            let mut run = || {
+                use rayon::prelude::*;
+                active
+                    .par_iter()
+                    .with_min_len(256)
+                    .map(|&i| this.conflicts(i as usize))
+                    .collect_into_vec(&mut conf);
+            };
+            match &self.pool {
+                Some(p) => p.install(run),
+                None => run(),
+            }
+        }
         let mut top = 0u32;
-        for &i in &active {
+        for (k, &i) in active.iter().enumerate() {
             let i = i as usize;
-            let s = self.shape_of[i];
-            let ri = self.rank[i];
-            let up = self.upos[i];
-            let touch = &self.touch[s * ns..(s + 1) * ns];
-            let a = &self.cache.shapes[s];
+            let c = &conf[k];
             let mut l = 0u32;
-            for nb in &self.nbrs[i] {
-                let j = nb.j as usize;
-                if self.rank[j] >= ri || (self.falling[j] && self.fall_until[j] > t) {
-                    continue;
+            if c.len as usize > CONFLICTS_MAX {
+                let level = &self.level;
+                self.for_conflicts(i, |j| l = l.max(level[j as usize] + 1));
+            } else {
+                for &j in &c.js[..c.len as usize] {
+                    l = l.max(self.level[j as usize] + 1);
                 }
-                let q = self.upos[j];
-                let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
-                let (off, _, meet) = touch[nb.shape as usize];
-                let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
-                let r2 = v[0] as i64 * v[0] as i64
-                    + v[1] as i64 * v[1] as i64
-                    + v[2] as i64 * v[2] as i64;
-                if r2 > meet {
-                    continue;
-                }
-                let sep = separation(a, &self.cache.shapes[nb.shape as usize], d);
-                if sep.iter().any(|&v| v > INTERACT_GAP) {
-                    continue;
-                }
-                l = l.max(self.level[j] + 1);
             }
             self.level[i] = l;
             top = top.max(l);
@@ -1050,7 +1110,7 @@ impl Bed {
                     use rayon::prelude::*;
                     members
                         .par_iter()
-                        .with_min_len(16)
+                        .with_min_len((members.len() / (4 * this.workers)).max(16))
                         .map(|&i| this.try_decide(i as usize))
                         .collect_into_vec(&mut res);
                 };
