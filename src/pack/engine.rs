@@ -125,6 +125,14 @@ const PAR_MIN: usize = if cfg!(debug_assertions) { 16 } else { 256 };
 /// Levels with fewer particles are computed on the calling thread.
 const PAR_LEVEL_MIN: usize = if cfg!(debug_assertions) { 4 } else { 64 };
 
+/// A horizon computed in parallel: the horizon, the partners and the diagnostic counts.
+#[derive(Debug)]
+struct Horizon {
+    h: u64,
+    partners: Vec<(u32, u32, u64)>,
+    diag: [u64; 6],
+}
+
 /// Earlier-ranked conflicts kept inline per particle (parallel schedule).
 const CONFLICTS_MAX: usize = 15;
 
@@ -1331,6 +1339,71 @@ impl Bed {
         (m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0
     }
 
+    /// [`Bed::cofall_ok`] without filling the pair cache (`None`: an entry is missing).
+    fn cofall_ok_ro(&self, si: usize, sj: usize, d: [i32; 3]) -> Option<bool> {
+        if static_clear(&self.cache.shapes[si], &self.cache.shapes[sj], d) {
+            return Some(true);
+        }
+        let m = |e: Option<PairEntry>| e.map_or(0, |e| e.mask);
+        let m1 = m(self.cache.peek(si, sj, d)?);
+        let m2 = m(self.cache.peek(si, sj, [d[0], d[1], d[2] - 1])?);
+        let m3 = m(self.cache.peek(sj, si, [-d[0], -d[1], -d[2]])?);
+        let m4 = m(self.cache.peek(sj, si, [-d[0], -d[1], -d[2] - 1])?);
+        Some((m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0)
+    }
+
+    /// [`Bed::horizon`] without changing anything (`None`: a pair entry is missing).
+    fn horizon_ro(&self, i: usize) -> Option<Horizon> {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let t = self.t;
+        let sh = &self.cache.shapes[s];
+        let zb = p[2] + sh.lo[2];
+        let zt = p[2] + sh.hi[2];
+        let mut out = Horizon {
+            h: 0,
+            partners: Vec::new(),
+            diag: [1, 0, 0, 0, 0, 0],
+        };
+        if zb < 2 || zt > self.dims[2] - 2 {
+            out.diag[1] += 1;
+            return Some(out);
+        }
+        let mut h = (zb - 1) as u64;
+        h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
+        let mut nb = Vec::new();
+        self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
+        for &(j, d) in &nb {
+            let j = j as usize;
+            let sj = self.shape_of[j];
+            if self.falling[j] && self.fall_until[j] > t {
+                if !self.cofall_ok_ro(s, sj, d)? {
+                    out.diag[2] += 1;
+                    h = 0;
+                    break;
+                }
+            } else {
+                let shapes = &self.cache.shapes;
+                let c = pair_clear(&shapes[s], &shapes[sj], d);
+                if c < h && j != i && self.cand[j] && self.cofall_ok_ro(s, sj, d)? {
+                    out.partners.push((j as u32, i as u32, c));
+                } else {
+                    h = h.min(c);
+                    if h == 0 {
+                        out.diag[3] += 1;
+                        break;
+                    }
+                }
+            }
+        }
+        if h >= 1 {
+            out.diag[4] += 1;
+            out.diag[5] += h;
+        }
+        out.h = h;
+        Some(out)
+    }
+
     /// Horizon of candidate `i` at the start of iteration `t` (0: it cannot fall now).
     /// Other candidates that can fall with `i` at their present offset are not counted
     /// but pushed to `partners` with the bound that applies if they do not fall.
@@ -1438,9 +1511,43 @@ impl Bed {
         }
         let mut hs = vec![0u64; n];
         let mut partners: Vec<(u32, u32, u64)> = Vec::new();
-        for &i in &cands {
-            let i = i as usize;
-            hs[i] = self.horizon(i, &mut partners);
+        if self.workers > 1 && cands.len() >= PAR_LEVEL_MIN {
+            // Read-only horizons in parallel; one that needs a missing pair entry is
+            // recomputed here (same result, fills the cache).
+            let mut res: Vec<Option<Horizon>> = Vec::new();
+            {
+                let this = &*self;
+                let mut run = || {
+                    use rayon::prelude::*;
+                    cands
+                        .par_iter()
+                        .with_min_len(32)
+                        .map(|&i| this.horizon_ro(i as usize))
+                        .collect_into_vec(&mut res);
+                };
+                match &self.pool {
+                    Some(p) => p.install(run),
+                    None => run(),
+                }
+            }
+            for (k, r) in res.into_iter().enumerate() {
+                let i = cands[k] as usize;
+                match r {
+                    Some(r) => {
+                        hs[i] = r.h;
+                        partners.extend(r.partners);
+                        for q in 0..6 {
+                            self.diag[q] += r.diag[q];
+                        }
+                    }
+                    None => hs[i] = self.horizon(i, &mut partners),
+                }
+            }
+        } else {
+            for &i in &cands {
+                let i = i as usize;
+                hs[i] = self.horizon(i, &mut partners);
+            }
         }
         // partners: (partner j, candidate k, bound on k if j does not fall); failures
         // propagate from j to k.
