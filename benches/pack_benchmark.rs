@@ -1,6 +1,6 @@
 //! The paper's benchmark: 6000 spheres r = 9 in 400x400x2300, RSA to stable.
 //!
-//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--no-skip] [--trace K]`
+//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--threads T] [--no-skip] [--trace K]`
 //!
 //! Prints one line per K iterations (moving, free fall, phi) with `--trace K`, then a
 //! summary line with the wall seconds of the RSA start and of the run.
@@ -28,6 +28,9 @@ fn main() {
     }
     if let Some(m) = get("--max") {
         params.stop.max_iterations = m.parse().expect("--max");
+    }
+    if let Some(t) = get("--threads") {
+        params.threads = t.parse().expect("--threads");
     }
     if args.iter().any(|a| a == "--no-skip") {
         params.free_fall_skip = false;
@@ -89,7 +92,7 @@ fn main() {
     }
     let run = t1.elapsed().as_secs_f64();
     eprintln!(
-        "horizon diag [tries, wall, falling-near, active-near, ok, sum h]: {:?}",
+        "diag [horizon tries, wall, falling-near, active-near, ok, sum h; parallel iterations, levels, parallel levels, particles in parallel levels]: {:?}",
         bed.diag
     );
     let r = bed.finish();

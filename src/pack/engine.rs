@@ -104,7 +104,8 @@ pub struct Bed {
     tops: Vec<i32>,
     /// Diagnostic counters of the free-fall bookkeeping: isolation tests, failed at a
     /// wall, failed near a falling body, failed near an active body, succeeded, and the
-    /// sum of the horizons granted.
+    /// sum of the horizons granted; of the parallel schedule: iterations, levels, levels
+    /// run in parallel, particles in those levels.
     pub diag: [u64; 10],
 }
 
