@@ -154,9 +154,10 @@ pub struct PackParams {
     pub rsa_tries: u64,
     /// Phase id of the grains in the images and particle list.
     pub phase: PhaseId,
-    /// Worker threads of the engine: 0 = rayon's global pool (all cores, or
-    /// `RAYON_NUM_THREADS`), 1 = sequential. The bed is identical for every value
-    /// (`formats/engine.md`, "Parallel schedule"). Not part of the recorded parameters.
+    /// Worker threads of the engine: 1 (the default) = sequential, 0 = rayon's global
+    /// pool (all cores, or `RAYON_NUM_THREADS`), k = a pool of k. The bed is identical
+    /// for every value (`formats/engine.md`, "Parallel schedule"). Not part of the
+    /// recorded parameters.
     #[serde(skip)]
     pub threads: usize,
 }
@@ -177,7 +178,7 @@ impl Default for PackParams {
             free_fall_skip: true,
             rsa_tries: 200_000,
             phase: crate::phase::C3S,
-            threads: 0,
+            threads: 1,
         }
     }
 }

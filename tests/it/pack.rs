@@ -154,6 +154,7 @@ fn bed_is_thread_count_independent() {
         let one = run(1);
         assert_eq!(one, run(2), "threads 2");
         assert_eq!(one, run(3), "threads 3");
+        assert_eq!(one, run(0), "rayon pool");
     }
 }
 
