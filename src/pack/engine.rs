@@ -5,7 +5,7 @@ use super::cache::PairCache;
 use super::grid::Grid;
 use super::measure::{self, Measures};
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
-use super::shape::{separation, shift_bit, Shape, FACE_BITS, REST_BIT};
+use super::shape::{separation, shift_bit, PairEntry, Shape, FACE_BITS, REST_BIT};
 use super::{BedSpec, ClassCount, Mode, PackParams, PackResult, StopReason};
 use crate::error::{Error, Result};
 use crate::grain::MOVES;
@@ -20,6 +20,23 @@ const INTERACT_GAP: i32 = 2;
 const RETRY: u64 = 8;
 /// Widest isolation search (gap between bounding boxes).
 const ISO_GAP_MAX: i32 = 40;
+/// Neighbour lists: a particle's list is rebuilt when it has moved more than this many
+/// voxels (Chebyshev) from where the list was built.
+const SKIN: i32 = 2;
+/// Neighbour lists hold every body within this bounding-box gap at the time of a
+/// rebuild: between two rebuilds of either member the gap of a pair shrinks by at most
+/// `3 * SKIN` (see `refresh`), so every pair within `INTERACT_GAP` is listed.
+const LIST_GAP: i32 = INTERACT_GAP + 3 * SKIN;
+
+/// One entry of a neighbour list: the other particle, its shape, and the periodic
+/// shift to add to the difference of the unwrapped positions.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+struct Nb {
+    j: u32,
+    shape: u32,
+    sx: i32,
+    sy: i32,
+}
 
 /// What one iteration did.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -46,10 +63,30 @@ pub struct Bed {
     grid: Grid,
     shape_of: Vec<usize>,
     pos: Vec<[i32; 3]>,
+    /// Unwrapped positions (x and y not reduced into the box).
+    upos: Vec<[i32; 3]>,
+    /// Unwrapped position at the last rebuild of the neighbour list.
+    anchor: Vec<[i32; 3]>,
+    /// Neighbour lists (see `refresh`).
+    nbrs: Vec<Vec<Nb>>,
+    /// Length of each list right after its last rebuild.
+    nbr_base: Vec<usize>,
+    pending: Vec<u32>,
+    /// Per shape pair (a, b): twice the offset of b's centre from a's, and a bound on
+    /// four times the squared centre distance of any two bodies whose masks can be
+    /// non-zero (see `touch_bounds`).
+    touch: Vec<(i32, i64, i64)>,
+    /// Rank of each particle in the order of the current iteration, and its level in
+    /// the parallel schedule.
+    rank: Vec<u32>,
+    level: Vec<u32>,
+    pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    workers: usize,
     falling: Vec<bool>,
     fall_until: Vec<u64>,
     next_try: Vec<u64>,
     lonely: Vec<bool>,
+    cand: Vec<bool>,
     profile: Vec<i64>,
     height_sum: i64,
     t: u64,
@@ -67,8 +104,9 @@ pub struct Bed {
     tops: Vec<i32>,
     /// Diagnostic counters of the free-fall bookkeeping: isolation tests, failed at a
     /// wall, failed near a falling body, failed near an active body, succeeded, and the
-    /// sum of the horizons granted.
-    pub diag: [u64; 6],
+    /// sum of the horizons granted; of the parallel schedule: iterations, levels, levels
+    /// run in parallel, particles in those levels.
+    pub diag: [u64; 10],
 }
 
 /// Mask of the 9 moves with the given z component.
@@ -80,6 +118,69 @@ fn z_moves(mz: i32) -> u32 {
         }
     }
     m
+}
+
+/// Beds with fewer particles run sequentially (small in debug builds, so that the
+/// tests run the parallel schedule).
+const PAR_MIN: usize = if cfg!(debug_assertions) { 16 } else { 256 };
+/// Levels with fewer particles are computed on the calling thread.
+const PAR_LEVEL_MIN: usize = if cfg!(debug_assertions) { 4 } else { 64 };
+
+/// A horizon computed in parallel: the horizon, the partners and the diagnostic counts.
+#[derive(Debug)]
+struct Horizon {
+    h: u64,
+    partners: Vec<(u32, u32, u64)>,
+    diag: [u64; 6],
+}
+
+/// Earlier-ranked conflicts kept inline per particle (parallel schedule).
+const CONFLICTS_MAX: usize = 15;
+
+/// The earlier-ranked particles one particle may meet (parallel schedule).
+#[derive(Debug, Clone, Copy)]
+struct Conflicts {
+    len: u32,
+    js: [u32; CONFLICTS_MAX],
+}
+
+/// The computed move of one particle (parallel schedule).
+#[derive(Debug, Clone, Copy)]
+struct Decision {
+    chosen: Option<usize>,
+    quiet: bool,
+    #[cfg_attr(not(debug_assertions), allow(dead_code))]
+    blocked: u32,
+    #[cfg_attr(not(debug_assertions), allow(dead_code))]
+    area: [u64; 6],
+}
+
+/// Index of the move `-z` in `MOVES`.
+const DOWN: usize = 12;
+/// Mask bits that can turn a grain's move away from `-z`: contacts on the x and y faces
+/// (sideways forces, friction on z) and on the `-z` face (blocks `-z`, pushes up). A
+/// contact on `+z` only pushes down; blocked diagonal moves matter only when the best
+/// move is blocked.
+const DISTURB: u32 = FACE_BITS[0] | FACE_BITS[1] | FACE_BITS[2] | FACE_BITS[3] | FACE_BITS[5];
+
+/// Per axis, the mask of the moves with a component along it.
+const AXIS_MOVES: [u32; 3] = axis_moves();
+
+const fn axis_moves() -> [u32; 3] {
+    let mut out = [0u32; 3];
+    let mut k = 0;
+    while k < 26 {
+        let m = MOVES[k];
+        let mut a = 0;
+        while a < 3 {
+            if m[a] != 0 {
+                out[a] |= 1 << k;
+            }
+            a += 1;
+        }
+        k += 1;
+    }
+    out
 }
 
 const INV_SQRT3: f64 = 0.577_350_269_189_625_8;
@@ -139,6 +240,28 @@ fn pair_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> u64 {
         0
     };
     axis.max(eu)
+}
+
+/// Per shape pair `(a, b)` (index `a * n + b`): `(2 (centre_b - centre_a), bound, meet)`
+/// such that two bodies whose centres are `v` apart can have a non-zero mask only if
+/// `|2 v|^2 <= bound`. A mask bit needs two voxels at Chebyshev distance 1 or less, so
+/// Euclidean distance `sqrt 3` or less, and every voxel is within `reach` of its
+/// centre: `|v| <= reach_a + reach_b + sqrt 3`. `meet` is the same with one more move
+/// of either body (`+ sqrt 3`): the parallel schedule's conflict test. Rounded up.
+fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
+    let mut out = Vec::with_capacity(shapes.len() * shapes.len());
+    for a in shapes {
+        for b in shapes {
+            let off = (2.0 * (b.centre - a.centre)).round() as i32;
+            debug_assert_eq!(off as f64, 2.0 * (b.centre - a.centre));
+            let r = a.reach + b.reach + 3f64.sqrt();
+            let bound = (4.0 * r * r * (1.0 + 1e-9)).ceil() as i64 + 1;
+            let r = r + 3f64.sqrt();
+            let meet = (4.0 * r * r * (1.0 + 1e-9)).ceil() as i64 + 1;
+            out.push((off, bound, meet));
+        }
+    }
+    out
 }
 
 /// Two co-falling bodies are at Chebyshev distance 3 or more.
@@ -267,8 +390,99 @@ impl Bed {
         self.fall_until = vec![0; n];
         self.next_try = vec![0; n];
         self.lonely = vec![true; n];
+        self.cand = vec![false; n];
+        self.rank = vec![0; n];
+        self.level = vec![0; n];
         self.order = (0..n as u32).collect();
+        self.upos = self.pos.clone();
+        self.anchor = self.pos.clone();
+        self.nbrs = vec![Vec::new(); n];
+        self.nbr_base = vec![0; n];
+        for i in 0..n {
+            self.refresh(i);
+        }
         self.update_horizons();
+    }
+
+    /// Rebuild the neighbour list of particle `i` from the cell grid: every other body
+    /// (and periodic image) within `LIST_GAP` of it now, and enter `i` in the lists of
+    /// those bodies. Invariant: whenever two bodies, neither of them in provable free
+    /// fall, are within `INTERACT_GAP` of each other, each is in the other's list. Proof:
+    /// let `T` be the last rebuild of either list; every particle not falling stays
+    /// within `SKIN` of the position of its last rebuild (it is rebuilt on leaving), so
+    /// since `T` the rebuilt one moved at most `SKIN` and the other at most `2 SKIN`; the
+    /// gap of the pair at `T` was at most `INTERACT_GAP + 3 SKIN`, so `T`'s query found
+    /// it, and entries leave a list only at its own rebuild. A falling particle is not
+    /// rebuilt while it falls (nothing active comes near it) and is rebuilt when it
+    /// stops. Lists may hold stale entries (bodies that moved away); they cost a table
+    /// look-up that finds nothing. A list that grew much since its rebuild is rebuilt.
+    fn refresh(&mut self, i: usize) {
+        self.refresh_one(i);
+        while let Some(j) = self.pending.pop() {
+            let j = j as usize;
+            if self.nbrs[j].len() > self.nbr_cap(j) {
+                self.refresh_one(j);
+            }
+        }
+    }
+
+    #[inline]
+    fn nbr_cap(&self, j: usize) -> usize {
+        2 * self.nbr_base[j] + 32
+    }
+
+    fn refresh_one(&mut self, i: usize) {
+        self.anchor[i] = self.upos[i];
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let mut list = std::mem::take(&mut self.nbrs[i]);
+        list.clear();
+        {
+            let shapes = &self.cache.shapes;
+            let upos = &self.upos;
+            let a = &shapes[s];
+            let ui = upos[i];
+            let id = i as u32;
+            self.grid.query(p, a.ext, LIST_GAP, |r, d| {
+                if r.id == id {
+                    return;
+                }
+                let sep = separation(a, &shapes[r.shape as usize], d);
+                if sep[0] <= LIST_GAP && sep[1] <= LIST_GAP && sep[2] <= LIST_GAP {
+                    let uj = upos[r.id as usize];
+                    list.push(Nb {
+                        j: r.id,
+                        shape: r.shape,
+                        sx: d[0] - (uj[0] - ui[0]),
+                        sy: d[1] - (uj[1] - ui[1]),
+                    });
+                }
+            });
+        }
+        for nb in &list {
+            let j = nb.j as usize;
+            let back = Nb {
+                j: i as u32,
+                shape: s as u32,
+                sx: -nb.sx,
+                sy: -nb.sy,
+            };
+            let other = &mut self.nbrs[j];
+            if !other.contains(&back) {
+                other.push(back);
+                if other.len() > 2 * self.nbr_base[j] + 32 {
+                    self.pending.push(j as u32);
+                }
+            }
+        }
+        self.nbr_base[i] = list.len();
+        self.nbrs[i] = list;
+    }
+
+    /// Particle `i` leaves provable free fall.
+    fn stop_falling(&mut self, i: usize) {
+        self.falling[i] = false;
+        self.refresh(i);
     }
 
     fn empty(params: &PackParams, spec: &BedSpec) -> Result<(Bed, Vec<usize>)> {
@@ -325,7 +539,8 @@ impl Bed {
             .collect();
         let exts: Vec<i32> = shapes.iter().map(|s| s.ext).collect();
         let counts: Vec<usize> = classes.iter().map(|c| c.1).collect();
-        let bed = Bed {
+        let touch = touch_bounds(&shapes);
+        let mut bed = Bed {
             params: params.clone(),
             spec: spec.clone(),
             dims,
@@ -333,10 +548,21 @@ impl Bed {
             grid: Grid::new(dims, &exts),
             shape_of: Vec::new(),
             pos: Vec::new(),
+            upos: Vec::new(),
+            anchor: Vec::new(),
+            nbrs: Vec::new(),
+            nbr_base: Vec::new(),
+            pending: Vec::new(),
+            touch: Vec::new(),
+            rank: Vec::new(),
+            level: Vec::new(),
+            pool: None,
+            workers: 1,
             falling: Vec::new(),
             fall_until: Vec::new(),
             next_try: Vec::new(),
             lonely: Vec::new(),
+            cand: Vec::new(),
             profile: vec![0; dims[2] as usize],
             height_sum: 0,
             t: 0,
@@ -355,8 +581,21 @@ impl Bed {
             scratch: Vec::new(),
             mean_diameter: 0.0,
             tops: Vec::new(),
-            diag: [0; 6],
+            diag: [0; 10],
         };
+        bed.touch = touch;
+        match params.threads {
+            0 => bed.workers = rayon::current_num_threads(),
+            1 => {}
+            k => {
+                let pool = rayon::ThreadPoolBuilder::new()
+                    .num_threads(k)
+                    .build()
+                    .map_err(|e| Error::invalid("threads", e.to_string()))?;
+                bed.pool = Some(std::sync::Arc::new(pool));
+                bed.workers = k;
+            }
+        }
         Ok((bed, counts))
     }
 
@@ -490,26 +729,67 @@ impl Bed {
             self.height_sum += m[2] as i64;
         }
         self.pos[i] = new;
+        let u = &mut self.upos[i];
+        for k in 0..3 {
+            u[k] += m[k];
+        }
         self.moves += 1;
+        if !self.falling[i] {
+            let (u, a) = (self.upos[i], self.anchor[i]);
+            if (0..3).any(|k| (u[k] - a[k]).abs() > SKIN) {
+                self.refresh(i);
+            }
+        }
     }
 
     /// Contacts, forces, friction and the move of one particle. Returns true if it moved.
     fn process(&mut self, i: usize) -> bool {
+        let (blocked, area) = self.contacts_of(i);
+        #[cfg(debug_assertions)]
+        {
+            // The neighbour list finds what a scan of the cell grid finds.
+            assert_eq!(
+                (blocked, area),
+                self.contacts_by_grid(i),
+                "neighbour list of {i} incomplete"
+            );
+        }
+        let (chosen, quiet) = self.decide(i, blocked, area);
+        self.lonely[i] = quiet;
+        match chosen {
+            Some(k) => {
+                self.apply_move(i, MOVES[k]);
+                true
+            }
+            None => false,
+        }
+    }
+
+    /// Union of the masks of the bodies in touch with particle `i` and their D2 areas
+    /// on the blocked faces, from its neighbour list.
+    #[inline]
+    fn contacts_of(&mut self, i: usize) -> (u32, [u64; 6]) {
         let s = self.shape_of[i];
-        let p = self.pos[i];
-        let id = i as u32;
-        let t = self.t;
         let mut blocked = 0u32;
         let mut area = [0u64; 6];
         {
             let cache = &mut self.cache;
-            let ext = cache.shapes[s].ext;
-            self.grid.query(p, ext, INTERACT_GAP, |r, d| {
-                if r.id == id && d == [0, 0, 0] {
-                    return;
+            let up = self.upos[i];
+            let ns = cache.shapes.len();
+            let touch = &self.touch[s * ns..(s + 1) * ns];
+            for nb in &self.nbrs[i] {
+                let q = self.upos[nb.j as usize];
+                let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+                let (off, bound, _) = touch[nb.shape as usize];
+                let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+                let r2 = v[0] as i64 * v[0] as i64
+                    + v[1] as i64 * v[1] as i64
+                    + v[2] as i64 * v[2] as i64;
+                if r2 > bound {
+                    continue;
                 }
-                if let Some(e) = cache.get(s, r.shape as usize, d) {
-                    debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {} overlap", r.id);
+                if let Some(e) = cache.get(s, nb.shape as usize, d) {
+                    debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {} overlap", nb.j);
                     if e.mask != 0 {
                         blocked |= e.mask;
                         for k in 0..6 {
@@ -519,9 +799,47 @@ impl Bed {
                         }
                     }
                 }
-            });
+            }
         }
-        let touching = blocked != 0;
+        (blocked, area)
+    }
+
+    /// [`Bed::contacts_of`] by a scan of the cell grid (debug checks).
+    #[cfg(debug_assertions)]
+    fn contacts_by_grid(&mut self, i: usize) -> (u32, [u64; 6]) {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let id = i as u32;
+        let cache = &mut self.cache;
+        let ext = cache.shapes[s].ext;
+        let (mut b2, mut a2) = (0u32, [0u64; 6]);
+        self.grid.query(p, ext, INTERACT_GAP, |r, d| {
+            if r.id == id && d == [0, 0, 0] {
+                return;
+            }
+            if let Some(e) = cache.get(s, r.shape as usize, d) {
+                b2 |= e.mask;
+                for k in 0..6 {
+                    if e.mask & FACE_BITS[k] != 0 {
+                        a2[k] += e.area[k] as u64;
+                    }
+                }
+            }
+        });
+        (b2, a2)
+    }
+
+    /// Walls, forces, friction and the choice of move of particle `i` given its contacts
+    /// (no state changes): the move index, and whether the particle was quiet (a
+    /// candidate for free fall: no wall, no contact that pushes it other than from
+    /// above, and it chose `-z`).
+    #[inline]
+    fn decide(&self, i: usize, mut blocked: u32, mut area: [u64; 6]) -> (Option<usize>, bool) {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let id = i as u32;
+        let t = self.t;
+        let disturbed = blocked & DISTURB != 0;
         let sh = &self.cache.shapes[s];
         let mut wall = false;
         if p[2] + sh.lo[2] == 0 {
@@ -538,8 +856,9 @@ impl Bed {
         let g = self.gforce[s];
         let mut f = [0.0, 0.0, -g];
         let vib = self.params.vibration * g;
+        let noise = self.noise.at(t);
         if vib > 0.0 {
-            let dir = (self.noise.bits(t, id, SLOT_VIBRATION) % 4) as usize;
+            let dir = (noise.bits(id, SLOT_VIBRATION) % 4) as usize;
             f[dir / 2] += if dir % 2 == 0 { vib } else { -vib };
         }
         let (ce, sv) = self.params.effective_ce_sv();
@@ -547,7 +866,7 @@ impl Bed {
         if ce * sv > 0.0 {
             for k in 0..6 {
                 if blocked & FACE_BITS[k] != 0 && area[k] > 0 {
-                    let pk = ce * (area[k] as f64 / 6.0).sqrt() * sv * self.noise.speed(t, id, k);
+                    let pk = ce * (area[k] as f64 / 6.0).sqrt() * sv * noise.speed(id, k);
                     let ax = k / 2;
                     f[ax] += if k % 2 == 0 { -pk } else { pk };
                     psum[ax] += pk;
@@ -565,28 +884,28 @@ impl Bed {
             }
         }
         // The move (Eq. 8): argmax of F.n, random ties; guarded next best if blocked.
-        let score = |m: [i32; 3]| {
-            (f[0] * m[0] as f64 + f[1] * m[1] as f64 + f[2] * m[2] as f64) * inv_norm(m)
-        };
-        let noise = self.noise;
-        let pick = |eligible: &dyn Fn(usize) -> bool| -> Option<usize> {
+        let mut sc = [0.0f64; 26];
+        for (k, m) in MOVES.iter().enumerate() {
+            sc[k] = (f[0] * m[0] as f64 + f[1] * m[1] as f64 + f[2] * m[2] as f64) * inv_norm(*m);
+        }
+        let pick = |eligible: u32| -> Option<usize> {
             let mut best: Option<(usize, f64, Option<u64>)> = None;
-            for (k, &m) in MOVES.iter().enumerate() {
-                if !eligible(k) {
-                    continue;
-                }
-                let sc = score(m);
+            let mut rest = eligible;
+            while rest != 0 {
+                let k = rest.trailing_zeros() as usize;
+                rest &= rest - 1;
+                let sk = sc[k];
                 match &mut best {
-                    None => best = Some((k, sc, None)),
+                    None => best = Some((k, sk, None)),
                     Some((bk, bs, bt)) => {
-                        if sc > *bs {
-                            best = Some((k, sc, None));
-                        } else if sc == *bs {
+                        if sk > *bs {
+                            best = Some((k, sk, None));
+                        } else if sk == *bs {
                             let tb =
-                                *bt.get_or_insert_with(|| noise.bits(t, id, SLOT_TIE + *bk as u32));
-                            let tk = noise.bits(t, id, SLOT_TIE + k as u32);
+                                *bt.get_or_insert_with(|| noise.bits(id, SLOT_TIE + *bk as u32));
+                            let tk = noise.bits(id, SLOT_TIE + k as u32);
                             if tk > tb {
-                                best = Some((k, sc, Some(tk)));
+                                best = Some((k, sk, Some(tk)));
                             }
                         }
                     }
@@ -594,24 +913,255 @@ impl Bed {
             }
             best.filter(|b| b.1 > 0.0).map(|b| b.0)
         };
-        let mut chosen = pick(&|_| true);
+        const ALL_MOVES: u32 = (1 << 26) - 1;
+        let mut chosen = pick(ALL_MOVES);
         if let Some(k) = chosen {
             if blocked & (1 << k) != 0 {
-                chosen = pick(&|k| {
-                    let m = MOVES[k];
-                    blocked & (1 << k) == 0 && (0..3).all(|a| !(stuck[a] && m[a] != 0))
-                });
+                let mut eligible = ALL_MOVES & !blocked;
+                for a in 0..3 {
+                    if stuck[a] {
+                        eligible &= !AXIS_MOVES[a];
+                    }
+                }
+                chosen = pick(eligible);
             }
         }
-        const DOWN: usize = 12;
-        self.lonely[i] = !touching && !wall && chosen == Some(DOWN);
-        match chosen {
-            Some(k) => {
-                self.apply_move(i, MOVES[k]);
-                true
+        (chosen, !disturbed && !wall && chosen == Some(DOWN))
+    }
+
+    /// Contacts of particle `i` from its neighbour list without filling the pair cache
+    /// (`None` when an entry is missing), and its decision.
+    #[inline]
+    fn try_decide(&self, i: usize) -> Option<Decision> {
+        let s = self.shape_of[i];
+        let mut blocked = 0u32;
+        let mut area = [0u64; 6];
+        let cache = &self.cache;
+        let up = self.upos[i];
+        let ns = cache.shapes.len();
+        let touch = &self.touch[s * ns..(s + 1) * ns];
+        for nb in &self.nbrs[i] {
+            let q = self.upos[nb.j as usize];
+            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+            let (off, bound, _) = touch[nb.shape as usize];
+            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+            let r2 =
+                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
+            if r2 > bound {
+                continue;
             }
-            None => false,
+            if let Some(e) = cache.peek(s, nb.shape as usize, d)? {
+                if e.mask != 0 {
+                    blocked |= e.mask;
+                    for k in 0..6 {
+                        if e.mask & FACE_BITS[k] != 0 {
+                            area[k] += e.area[k] as u64;
+                        }
+                    }
+                }
+            }
         }
+        let (chosen, quiet) = self.decide(i, blocked, area);
+        Some(Decision {
+            chosen,
+            quiet,
+            blocked,
+            area,
+        })
+    }
+
+    /// Call `f(j)` for every earlier-ranked active particle `j` that particle `i` may
+    /// meet this iteration: bodies within one move of touching (centres within `meet`,
+    /// boxes within `INTERACT_GAP`, so in each other's lists).
+    #[inline]
+    fn for_conflicts(&self, i: usize, mut f: impl FnMut(u32)) {
+        let t = self.t;
+        let s = self.shape_of[i];
+        let ns = self.cache.shapes.len();
+        let ri = self.rank[i];
+        let up = self.upos[i];
+        let touch = &self.touch[s * ns..(s + 1) * ns];
+        let a = &self.cache.shapes[s];
+        for nb in &self.nbrs[i] {
+            let j = nb.j as usize;
+            if self.rank[j] >= ri || (self.falling[j] && self.fall_until[j] > t) {
+                continue;
+            }
+            let q = self.upos[j];
+            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+            let (off, _, meet) = touch[nb.shape as usize];
+            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+            let r2 =
+                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
+            if r2 > meet {
+                continue;
+            }
+            let sep = separation(a, &self.cache.shapes[nb.shape as usize], d);
+            if sep.iter().any(|&v| v > INTERACT_GAP) {
+                continue;
+            }
+            f(j as u32);
+        }
+    }
+
+    /// [`Bed::for_conflicts`] into a fixed array (`len > CONFLICTS_MAX`: overflow, the
+    /// caller recomputes).
+    fn conflicts(&self, i: usize) -> Conflicts {
+        let mut c = Conflicts {
+            len: 0,
+            js: [0; CONFLICTS_MAX],
+        };
+        self.for_conflicts(i, |j| {
+            if (c.len as usize) < CONFLICTS_MAX {
+                c.js[c.len as usize] = j;
+            }
+            c.len += 1;
+        });
+        c
+    }
+
+    /// One iteration on the parallel schedule (see `formats/engine.md`): the particles
+    /// in provable free fall move first (they meet nobody this iteration); every other
+    /// particle gets a level, one more than the highest level of the earlier-ranked
+    /// particles it may meet (bodies within one move of touching); the particles of one
+    /// level are computed in parallel against the same state and their moves applied
+    /// in rank order, level after level. Each particle sees exactly the positions it
+    /// sees in the sequential order, so the bed does not depend on the thread count.
+    fn step_parallel(&mut self) -> (usize, usize) {
+        let n = self.pos.len();
+        let t = self.t;
+        let mut moved = 0;
+        let mut falling = 0;
+        for (k, &i) in self.order.iter().enumerate() {
+            self.rank[i as usize] = k as u32;
+        }
+        let mut active: Vec<u32> = Vec::with_capacity(n);
+        for k in 0..n {
+            let i = self.order[k] as usize;
+            if self.falling[i] && self.fall_until[i] > t {
+                #[cfg(debug_assertions)]
+                {
+                    let (b, a) = self.contacts_by_grid(i);
+                    assert_eq!(
+                        self.decide(i, b, a).0,
+                        Some(DOWN),
+                        "falling {i} would not fall"
+                    );
+                }
+                self.apply_move(i, [0, 0, -1]);
+                moved += 1;
+                falling += 1;
+            } else {
+                active.push(i as u32);
+            }
+        }
+        // The earlier-ranked particles each may meet (computed in parallel: geometry of
+        // the state after the free fallers moved), then the levels in rank order.
+        let mut conf: Vec<Conflicts> = Vec::new();
+        {
+            let this = &*self;
+            let mut run = || {
+                use rayon::prelude::*;
+                active
+                    .par_iter()
+                    .with_min_len(256)
+                    .map(|&i| this.conflicts(i as usize))
+                    .collect_into_vec(&mut conf);
+            };
+            match &self.pool {
+                Some(p) => p.install(run),
+                None => run(),
+            }
+        }
+        let mut top = 0u32;
+        for (k, &i) in active.iter().enumerate() {
+            let i = i as usize;
+            let c = &conf[k];
+            let mut l = 0u32;
+            if c.len as usize > CONFLICTS_MAX {
+                let level = &self.level;
+                self.for_conflicts(i, |j| l = l.max(level[j as usize] + 1));
+            } else {
+                for &j in &c.js[..c.len as usize] {
+                    l = l.max(self.level[j as usize] + 1);
+                }
+            }
+            self.level[i] = l;
+            top = top.max(l);
+        }
+        // Bucket by level, keeping rank order within a level.
+        let mut start = vec![0usize; top as usize + 2];
+        for &i in &active {
+            start[self.level[i as usize] as usize + 1] += 1;
+        }
+        for l in 0..=top as usize {
+            start[l + 1] += start[l];
+        }
+        let mut fill = start.clone();
+        let mut bucket = vec![0u32; active.len()];
+        for &i in &active {
+            let l = self.level[i as usize] as usize;
+            bucket[fill[l]] = i;
+            fill[l] += 1;
+        }
+        let mut res: Vec<Option<Decision>> = Vec::new();
+        self.diag[6] += 1;
+        self.diag[7] += top as u64 + 1;
+        for l in 0..=top as usize {
+            let members = &bucket[start[l]..start[l + 1]];
+            if members.len() >= PAR_LEVEL_MIN {
+                self.diag[8] += 1;
+                self.diag[9] += members.len() as u64;
+            }
+            if members.len() >= PAR_LEVEL_MIN {
+                let this = &*self;
+                let mut run = || {
+                    use rayon::prelude::*;
+                    members
+                        .par_iter()
+                        .with_min_len((members.len() / (4 * this.workers)).max(16))
+                        .map(|&i| this.try_decide(i as usize))
+                        .collect_into_vec(&mut res);
+                };
+                match &self.pool {
+                    Some(p) => p.install(run),
+                    None => run(),
+                }
+            } else {
+                res.clear();
+                res.resize(members.len(), None);
+            }
+            for (k, &i) in members.iter().enumerate() {
+                let i = i as usize;
+                let dec = match res[k] {
+                    Some(dec) => dec,
+                    None => {
+                        let (blocked, area) = self.contacts_of(i);
+                        let (chosen, quiet) = self.decide(i, blocked, area);
+                        Decision {
+                            chosen,
+                            quiet,
+                            blocked,
+                            area,
+                        }
+                    }
+                };
+                #[cfg(debug_assertions)]
+                {
+                    assert_eq!(
+                        (dec.blocked, dec.area),
+                        self.contacts_by_grid(i),
+                        "neighbour list of {i} incomplete"
+                    );
+                }
+                self.lonely[i] = dec.quiet;
+                if let Some(m) = dec.chosen {
+                    self.apply_move(i, MOVES[m]);
+                    moved += 1;
+                }
+            }
+        }
+        (moved, falling)
     }
 
     /// Run one iteration.
@@ -635,10 +1185,27 @@ impl Bed {
         shuffle(&mut self.order, &mut rng);
         let mut moved = 0;
         let mut falling = 0;
-        for k in 0..n {
+        if self.workers > 1 && n >= PAR_MIN {
+            (moved, falling) = self.step_parallel();
+        }
+        for k in 0..if self.workers > 1 && n >= PAR_MIN {
+            0
+        } else {
+            n
+        } {
             let i = self.order[k] as usize;
             if self.falling[i] && self.fall_until[i] > self.t {
                 debug_assert!(self.pos[i][2] + self.cache.shapes[self.shape_of[i]].lo[2] >= 1);
+                #[cfg(debug_assertions)]
+                {
+                    // The skip is exact: computed, the move would be -z.
+                    let (b, a) = self.contacts_by_grid(i);
+                    assert_eq!(
+                        self.decide(i, b, a).0,
+                        Some(DOWN),
+                        "falling {i} would not fall"
+                    );
+                }
                 self.apply_move(i, [0, 0, -1]);
                 moved += 1;
                 falling += 1;
@@ -756,7 +1323,92 @@ impl Bed {
             .count()
     }
 
-    fn horizon(&mut self, i: usize) -> Option<u64> {
+    /// True when two bodies that both fall, `j` at offset `d` from `i` at the start of
+    /// an iteration, cannot turn each other's move away from `-z`, whichever of the two
+    /// moves first: at `i`'s turn `j` is at `d` or `d - z`, at `j`'s turn `i` is at `-d`
+    /// or `-d - z`, and none of these four masks holds a `DISTURB` bit. (Both move `-z`
+    /// every iteration, so `d` is the same at every iteration start.)
+    fn cofall_ok(&mut self, si: usize, sj: usize, d: [i32; 3]) -> bool {
+        if static_clear(&self.cache.shapes[si], &self.cache.shapes[sj], d) {
+            return true;
+        }
+        let m = |e: Option<PairEntry>| e.map_or(0, |e| e.mask);
+        let m1 = m(self.cache.get(si, sj, d));
+        let m2 = m(self.cache.get(si, sj, [d[0], d[1], d[2] - 1]));
+        let m3 = m(self.cache.get(sj, si, [-d[0], -d[1], -d[2]]));
+        let m4 = m(self.cache.get(sj, si, [-d[0], -d[1], -d[2] - 1]));
+        (m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0
+    }
+
+    /// [`Bed::cofall_ok`] without filling the pair cache (`None`: an entry is missing).
+    fn cofall_ok_ro(&self, si: usize, sj: usize, d: [i32; 3]) -> Option<bool> {
+        if static_clear(&self.cache.shapes[si], &self.cache.shapes[sj], d) {
+            return Some(true);
+        }
+        let m = |e: Option<PairEntry>| e.map_or(0, |e| e.mask);
+        let m1 = m(self.cache.peek(si, sj, d)?);
+        let m2 = m(self.cache.peek(si, sj, [d[0], d[1], d[2] - 1])?);
+        let m3 = m(self.cache.peek(sj, si, [-d[0], -d[1], -d[2]])?);
+        let m4 = m(self.cache.peek(sj, si, [-d[0], -d[1], -d[2] - 1])?);
+        Some((m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0)
+    }
+
+    /// [`Bed::horizon`] without changing anything (`None`: a pair entry is missing).
+    fn horizon_ro(&self, i: usize) -> Option<Horizon> {
+        let s = self.shape_of[i];
+        let p = self.pos[i];
+        let t = self.t;
+        let sh = &self.cache.shapes[s];
+        let zb = p[2] + sh.lo[2];
+        let zt = p[2] + sh.hi[2];
+        let mut out = Horizon {
+            h: 0,
+            partners: Vec::new(),
+            diag: [1, 0, 0, 0, 0, 0],
+        };
+        if zb < 2 || zt > self.dims[2] - 2 {
+            out.diag[1] += 1;
+            return Some(out);
+        }
+        let mut h = (zb - 1) as u64;
+        h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
+        let mut nb = Vec::new();
+        self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
+        for &(j, d) in &nb {
+            let j = j as usize;
+            let sj = self.shape_of[j];
+            if self.falling[j] && self.fall_until[j] > t {
+                if !self.cofall_ok_ro(s, sj, d)? {
+                    out.diag[2] += 1;
+                    h = 0;
+                    break;
+                }
+            } else {
+                let shapes = &self.cache.shapes;
+                let c = pair_clear(&shapes[s], &shapes[sj], d);
+                if c < h && j != i && self.cand[j] && self.cofall_ok_ro(s, sj, d)? {
+                    out.partners.push((j as u32, i as u32, c));
+                } else {
+                    h = h.min(c);
+                    if h == 0 {
+                        out.diag[3] += 1;
+                        break;
+                    }
+                }
+            }
+        }
+        if h >= 1 {
+            out.diag[4] += 1;
+            out.diag[5] += h;
+        }
+        out.h = h;
+        Some(out)
+    }
+
+    /// Horizon of candidate `i` at the start of iteration `t` (0: it cannot fall now).
+    /// Other candidates that can fall with `i` at their present offset are not counted
+    /// but pushed to `partners` with the bound that applies if they do not fall.
+    fn horizon(&mut self, i: usize, partners: &mut Vec<(u32, u32, u64)>) -> u64 {
         let s = self.shape_of[i];
         let p = self.pos[i];
         let t = self.t;
@@ -766,28 +1418,33 @@ impl Bed {
         self.diag[0] += 1;
         if zb < 2 || zt > self.dims[2] - 2 {
             self.diag[1] += 1;
-            return None;
+            return 0;
         }
         let mut h = (zb - 1) as u64;
         h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
         let mut nb = std::mem::take(&mut self.scratch);
         nb.clear();
         self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
-        let a = &self.cache.shapes[s];
         for &(j, d) in &nb {
             let j = j as usize;
-            let b = &self.cache.shapes[self.shape_of[j]];
+            let sj = self.shape_of[j];
             if self.falling[j] && self.fall_until[j] > t {
-                if !static_clear(a, b, d) {
+                if !self.cofall_ok(s, sj, d) {
                     self.diag[2] += 1;
                     h = 0;
                     break;
                 }
             } else {
-                h = h.min(pair_clear(a, b, d));
-                if h == 0 {
-                    self.diag[3] += 1;
-                    break;
+                let shapes = &self.cache.shapes;
+                let c = pair_clear(&shapes[s], &shapes[sj], d);
+                if c < h && j != i && self.cand[j] && self.cofall_ok(s, sj, d) {
+                    partners.push((j as u32, i as u32, c));
+                } else {
+                    h = h.min(c);
+                    if h == 0 {
+                        self.diag[3] += 1;
+                        break;
+                    }
                 }
             }
         }
@@ -796,7 +1453,7 @@ impl Bed {
             self.diag[4] += 1;
             self.diag[5] += h;
         }
-        (h >= 1).then_some(h)
+        h
     }
 
     /// Particle `i` just stopped falling: bound the horizons of the falling bodies near
@@ -807,19 +1464,18 @@ impl Bed {
         let t = self.t;
         let mut nb = Vec::new();
         self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
-        let b = &self.cache.shapes[s];
         for &(j, d) in &nb {
             let j = j as usize;
             if !(self.falling[j] && self.fall_until[j] > t) {
                 continue;
             }
-            let a = &self.cache.shapes[self.shape_of[j]];
-            let c = pair_clear(a, b, [-d[0], -d[1], -d[2]]);
+            let shapes = &self.cache.shapes;
+            let c = pair_clear(&shapes[self.shape_of[j]], &shapes[s], [-d[0], -d[1], -d[2]]);
             let until = t.saturating_add(c);
             if until < self.fall_until[j] {
                 self.fall_until[j] = until;
                 if c == 0 {
-                    self.falling[j] = false;
+                    self.stop_falling(j);
                     self.next_try[j] = t + RETRY;
                     work.push(j);
                 }
@@ -828,37 +1484,113 @@ impl Bed {
     }
 
     /// Start, renew or end provable free fall at the start of iteration `t`.
+    ///
+    /// Candidates: falling particles whose horizon ends now, and quiet particles (last
+    /// computed move `-z` with no disturbing contact) due for a try. Every candidate's
+    /// horizon is bounded by the floor, by the active bodies near it (`pair_clear`) and
+    /// requires every falling body near it to be a compatible co-faller (`cofall_ok`).
+    /// Candidates that are compatible co-fallers of each other are certified together:
+    /// when one fails, the bound of the pair applies to the other, transitively. A
+    /// falling particle that is not renewed clamps the falling bodies near it.
     fn update_horizons(&mut self) {
         if !self.skip {
             return;
         }
         let t = self.t;
+        let n = self.pos.len();
+        let mut cands: Vec<u32> = Vec::new();
+        for i in 0..n {
+            let c = if self.falling[i] {
+                self.fall_until[i] <= t
+            } else {
+                self.lonely[i] && self.next_try[i] <= t
+            };
+            if c {
+                cands.push(i as u32);
+                self.cand[i] = true;
+            }
+        }
+        let mut hs = vec![0u64; n];
+        let mut partners: Vec<(u32, u32, u64)> = Vec::new();
+        if self.workers > 1 && cands.len() >= PAR_LEVEL_MIN {
+            // Read-only horizons in parallel; one that needs a missing pair entry is
+            // recomputed here (same result, fills the cache).
+            let mut res: Vec<Option<Horizon>> = Vec::new();
+            {
+                let this = &*self;
+                let mut run = || {
+                    use rayon::prelude::*;
+                    cands
+                        .par_iter()
+                        .with_min_len(32)
+                        .map(|&i| this.horizon_ro(i as usize))
+                        .collect_into_vec(&mut res);
+                };
+                match &self.pool {
+                    Some(p) => p.install(run),
+                    None => run(),
+                }
+            }
+            for (k, r) in res.into_iter().enumerate() {
+                let i = cands[k] as usize;
+                match r {
+                    Some(r) => {
+                        hs[i] = r.h;
+                        partners.extend(r.partners);
+                        for q in 0..6 {
+                            self.diag[q] += r.diag[q];
+                        }
+                    }
+                    None => hs[i] = self.horizon(i, &mut partners),
+                }
+            }
+        } else {
+            for &i in &cands {
+                let i = i as usize;
+                hs[i] = self.horizon(i, &mut partners);
+            }
+        }
+        // partners: (partner j, candidate k, bound on k if j does not fall); failures
+        // propagate from j to k.
+        partners.sort_unstable();
+        let mut failed: Vec<u32> = cands
+            .iter()
+            .copied()
+            .filter(|&i| hs[i as usize] == 0)
+            .collect();
+        while let Some(f) = failed.pop() {
+            let lo = partners.partition_point(|e| e.0 < f);
+            let mut q = lo;
+            while q < partners.len() && partners[q].0 == f {
+                let (_, k, c) = partners[q];
+                let k = k as usize;
+                if hs[k] > 0 && c < hs[k] {
+                    hs[k] = c;
+                    if c == 0 {
+                        failed.push(k as u32);
+                    }
+                }
+                q += 1;
+            }
+        }
         let mut work = Vec::new();
-        for i in 0..self.pos.len() {
-            if self.falling[i] {
-                if self.fall_until[i] > t {
-                    continue;
-                }
-                match self.horizon(i) {
-                    Some(h) => self.fall_until[i] = t + h,
-                    None => {
-                        self.falling[i] = false;
-                        self.next_try[i] = t + RETRY;
-                        work.push(i);
-                    }
-                }
-            } else if self.lonely[i] && self.next_try[i] <= t {
-                match self.horizon(i) {
-                    Some(h) => {
-                        self.falling[i] = true;
-                        self.fall_until[i] = t + h;
-                    }
-                    None => self.next_try[i] = t + RETRY,
-                }
+        for &i in &cands {
+            let i = i as usize;
+            self.cand[i] = false;
+            let h = hs[i];
+            if h >= 1 {
+                self.falling[i] = true;
+                self.fall_until[i] = t + h;
+            } else if self.falling[i] {
+                self.stop_falling(i);
+                self.next_try[i] = t + RETRY;
+                work.push(i);
+            } else {
+                self.next_try[i] = t + RETRY;
             }
-            while let Some(a) = work.pop() {
-                self.clamp(a, &mut work);
-            }
+        }
+        while let Some(a) = work.pop() {
+            self.clamp(a, &mut work);
         }
     }
 
