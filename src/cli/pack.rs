@@ -90,8 +90,8 @@ pub struct PackArgs {
     /// Master seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Worker threads. The engine is sequential (one thread); the result is identical for
-    /// any value.
+    /// Worker threads of the engine's deterministic parallel schedule (formats/engine.md);
+    /// the bed is identical for any value. On a loaded 2-core machine 1 is fastest.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Iteration cap of the stop rule.
@@ -318,6 +318,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         gravity_exponent: a.gravity_exponent,
         seed: a.seed,
         free_fall_skip: !a.no_skip,
+        threads,
         ..PackParams::default()
     };
     params.stop.max_iterations = a.max_iterations;
