@@ -392,36 +392,46 @@ fn the_default_is_auto_and_finds_each_builtin_cement_table() {
 }
 
 #[test]
-fn builtin_cement_table_lands_near_the_target_in_a_smaller_box() {
-    let cache = scratch("pm-cement-cache");
-    let out = scratch("pm-cement140");
-    let o = generate(
-        &out,
-        &[
-            "--method",
-            "pack",
-            "--psd",
-            "cement140",
-            "--wc",
-            "0.35",
-            "--size",
-            "80",
-            "--calibration-cache",
-            cache.to_str().unwrap(),
-        ],
-    );
-    assert!(o.status.success(), "{}", stderr(&o));
-    let s = summary(&out);
-    assert_eq!(s["packing"]["table"], "built-in cement140");
-    let target = s["solid_fraction_target"].as_f64().unwrap();
-    let achieved = s["solid_fraction"].as_f64().unwrap();
-    // An 80^3 box of cement holds few coarse grains: a looser bound than at 100^3.
-    assert!(
-        (achieved - target).abs() <= 0.02,
-        "{target} {achieved}: {}",
-        s["packing"]
-    );
-    // Every phase voxel belongs to a particle; ids are consecutive from 2.
-    let (_, max_id) = solid_of_files(&out);
-    assert_eq!(max_id, s["particles"].as_u64().unwrap() as usize + 1);
+fn builtin_cement_tables_land_near_their_targets_in_a_smaller_box() {
+    // One target per cement (three targets in all; three per table at 100^3 in
+    // benches/pack_targets.sh and reports/pack-method.md).
+    // The smallest boxes that hold each cement's coarsest class (74, 74 and 84 um).
+    for (cement, wc, size) in [
+        ("cement140", "0.35", "80"),
+        ("cement141", "0.30", "80"),
+        ("cement152", "0.40", "90"),
+    ] {
+        let cache = scratch(&format!("pm-{cement}-cache"));
+        let out = scratch(&format!("pm-{cement}"));
+        let o = generate(
+            &out,
+            &[
+                "--method",
+                "pack",
+                "--psd",
+                cement,
+                "--wc",
+                wc,
+                "--size",
+                size,
+                "--calibration-cache",
+                cache.to_str().unwrap(),
+            ],
+        );
+        assert!(o.status.success(), "{cement}: {}", stderr(&o));
+        let s = summary(&out);
+        assert_eq!(s["packing"]["table"], format!("built-in {cement}"));
+        let target = s["solid_fraction_target"].as_f64().unwrap();
+        let achieved = s["solid_fraction"].as_f64().unwrap();
+        // An 80^3 or 90^3 box holds few coarse grains: a looser bound than at 100^3.
+        assert!(
+            (achieved - target).abs() <= 0.02,
+            "{cement}: {target} {achieved}: {}",
+            s["packing"]
+        );
+        // Every phase voxel belongs to a particle; ids are consecutive from 2.
+        let (_, max_id) = solid_of_files(&out);
+        assert_eq!(max_id, s["particles"].as_u64().unwrap() as usize + 1);
+        assert!(std::fs::read_dir(&cache).unwrap().next().is_none());
+    }
 }
