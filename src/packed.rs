@@ -427,23 +427,6 @@ fn round(
         .count() as u64;
     let ratio = packed_in_box as f64 / bed.packed_voxels.max(1) as f64;
     let fines = fines_requests(&bed.plan, m.min_diameter, ratio);
-    let fines_voxels: u64 = {
-        let lib = GrainLibrary::new();
-        fines
-            .iter()
-            .map(|f| {
-                f.count as u64
-                    * if f.diameter <= 1 {
-                        1
-                    } else {
-                        job.digitisation
-                            .size_for_diameter(f.diameter)
-                            .map(|s| lib.volume(job.digitisation, s) as u64)
-                            .unwrap_or(1)
-                    }
-            })
-            .sum()
-    };
     let target = generate::solid_fraction_of(job)?;
     let mut rng = crate::rng::stream(job.seed, "pack-fines");
     let placement = place::place_onto(
@@ -456,7 +439,10 @@ fn round(
         progress,
     )?;
     let n = job.lattice.len() as f64;
-    let solid = placement.phases.voxels.iter().filter(|&&v| v != 0).count() as f64 / n;
+    let solid_voxels = placement.phases.voxels.iter().filter(|&&v| v != 0).count() as u64;
+    // What RSA actually added (the requests, less any reported shortfall).
+    let fines_voxels = solid_voxels - packed_in_box;
+    let solid = solid_voxels as f64 / n;
     Ok((
         PackRound {
             cof,

@@ -714,6 +714,27 @@ impl Bed {
         });
     }
 
+    /// The exact free-fall skip of both schedules: a grain certified to fall this
+    /// iteration moves -z without its contact analysis (debug builds compute it and
+    /// check that the move would be -z). Returns whether it fell.
+    fn fall_skipped(&mut self, i: usize) -> bool {
+        if !(self.falling[i] && self.fall_until[i] > self.t) {
+            return false;
+        }
+        debug_assert!(self.pos[i][2] + self.cache.shapes[self.shape_of[i]].lo[2] >= 1);
+        #[cfg(debug_assertions)]
+        {
+            let (b, a) = self.contacts_by_grid(i);
+            assert_eq!(
+                self.decide(i, b, a).0,
+                Some(DOWN),
+                "falling {i} would not fall"
+            );
+        }
+        self.apply_move(i, [0, 0, -1]);
+        true
+    }
+
     fn apply_move(&mut self, i: usize, m: [i32; 3]) {
         let s = self.shape_of[i];
         let old = self.pos[i];
@@ -1029,7 +1050,6 @@ impl Bed {
     /// sees in the sequential order, so the bed does not depend on the thread count.
     fn step_parallel(&mut self) -> (usize, usize) {
         let n = self.pos.len();
-        let t = self.t;
         let mut moved = 0;
         let mut falling = 0;
         for (k, &i) in self.order.iter().enumerate() {
@@ -1038,17 +1058,7 @@ impl Bed {
         let mut active: Vec<u32> = Vec::with_capacity(n);
         for k in 0..n {
             let i = self.order[k] as usize;
-            if self.falling[i] && self.fall_until[i] > t {
-                #[cfg(debug_assertions)]
-                {
-                    let (b, a) = self.contacts_by_grid(i);
-                    assert_eq!(
-                        self.decide(i, b, a).0,
-                        Some(DOWN),
-                        "falling {i} would not fall"
-                    );
-                }
-                self.apply_move(i, [0, 0, -1]);
+            if self.fall_skipped(i) {
                 moved += 1;
                 falling += 1;
             } else {
@@ -1194,19 +1204,7 @@ impl Bed {
             n
         } {
             let i = self.order[k] as usize;
-            if self.falling[i] && self.fall_until[i] > self.t {
-                debug_assert!(self.pos[i][2] + self.cache.shapes[self.shape_of[i]].lo[2] >= 1);
-                #[cfg(debug_assertions)]
-                {
-                    // The skip is exact: computed, the move would be -z.
-                    let (b, a) = self.contacts_by_grid(i);
-                    assert_eq!(
-                        self.decide(i, b, a).0,
-                        Some(DOWN),
-                        "falling {i} would not fall"
-                    );
-                }
-                self.apply_move(i, [0, 0, -1]);
+            if self.fall_skipped(i) {
                 moved += 1;
                 falling += 1;
             } else if self.process(i) {
