@@ -31,6 +31,21 @@ pub enum Scale {
     Full,
 }
 
+/// One of the paper's studies (Fig. 6, the REV, and the wall effect are measured on the
+/// Fig. 7 bed at cof 0, seed 1, so they come with `fig7`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Study {
+    /// phi and Z vs cof (with Fig. 6, the REV, and the wall effect).
+    Fig7,
+    /// With and without the contact step: the gravity mode and RSA.
+    Fig8,
+    /// phi vs L/d.
+    Fig5,
+    /// Log-normal and Weibull PSDs of increasing spread.
+    Fig9,
+}
+
 /// Options of `cempack reproduce-paper`.
 #[derive(Debug, Args)]
 pub struct ReproduceArgs {
@@ -46,6 +61,9 @@ pub struct ReproduceArgs {
     /// Master seed (run k of a study uses seed + k).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// Run only these studies (comma-separated) [default: all].
+    #[arg(long, value_enum, value_delimiter = ',', value_name = "STUDY")]
+    pub studies: Vec<Study>,
     /// Worker threads for the independent runs [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
@@ -60,6 +78,10 @@ struct Row {
     study: &'static str,
     case: String,
     phi_bulk: Option<f64>,
+    /// Deep-window phi (from 4 d above the floor) of an engine run.
+    phi_deep: Option<f64>,
+    /// The friction coefficient of a Fig. 7 run.
+    cof: Option<f64>,
     coordination: Option<f64>,
     value: Option<String>,
     paper: String,
@@ -183,8 +205,9 @@ fn base_params(seed: u64, cap: u64) -> PackParams {
     p
 }
 
-fn plan(s: &Sizes, seed: u64) -> anyhow::Result<Vec<RunSpec>> {
+fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>> {
     let mut runs = Vec::new();
+    let wants = |st: Study| studies.is_empty() || studies.contains(&st);
     let r = s.radius;
     let d = 2 * r;
     let paper7 = |cof: f64| {
@@ -198,6 +221,9 @@ fn plan(s: &Sizes, seed: u64) -> anyhow::Result<Vec<RunSpec>> {
     };
     for k in 0..s.seeds {
         for cof in [0.0, 0.3, 0.7, 1.0, 2.0] {
+            if !wants(Study::Fig7) {
+                break;
+            }
             let mut p = base_params(seed + k, s.cap);
             p.cof = cof;
             runs.push(RunSpec {
@@ -208,6 +234,9 @@ fn plan(s: &Sizes, seed: u64) -> anyhow::Result<Vec<RunSpec>> {
                 params: p,
                 rev_and_wall: cof == 0.0 && k == 0,
             });
+        }
+        if !wants(Study::Fig8) {
+            continue;
         }
         let mut p = base_params(seed + k, s.cap);
         p.mode = Mode::Gravity;
@@ -232,7 +261,7 @@ fn plan(s: &Sizes, seed: u64) -> anyhow::Result<Vec<RunSpec>> {
             rev_and_wall: false,
         });
     }
-    for &ld in &s.fig5_ld {
+    for &ld in s.fig5_ld.iter().filter(|_| wants(Study::Fig5)) {
         let l = ld * d as usize;
         runs.push(RunSpec {
             study: "Fig. 5",
@@ -243,7 +272,7 @@ fn plan(s: &Sizes, seed: u64) -> anyhow::Result<Vec<RunSpec>> {
             rev_and_wall: false,
         });
     }
-    for &cof in &s.psd_cofs {
+    for &cof in s.psd_cofs.iter().filter(|_| wants(Study::Fig9)) {
         for &sigma in &s.sigmas {
             let mut p = base_params(seed, s.cap);
             p.cof = cof;
@@ -300,6 +329,8 @@ fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
             r.dims[1]
         ),
         phi_bulk: Some(m.packing_fraction_bulk),
+        phi_deep: Some(m.packing_fraction_deep),
+        cof: (run.study == "Fig. 7").then_some(run.params.cof),
         coordination: Some(m.coordination_mean),
         value: Some(format!("deep phi {:.4}", m.packing_fraction_deep)),
         paper: run.paper.clone(),
@@ -328,6 +359,8 @@ fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
                 w.z1 - w.z0
             ),
             phi_bulk: None,
+            phi_deep: None,
+            cof: None,
             coordination: None,
             value: Some(match rev.rev_size {
                 Some(l) => format!("REV {l}^3 (chi^2 < 0.03 %)"),
@@ -344,6 +377,8 @@ fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
             study: "Wall effect",
             case: "thickness above the floor of the cof-0 bed (porosity > bulk + 0.02, 3-slice smoothing)".into(),
             phi_bulk: None,
+            phi_deep: None,
+            cof: None,
             coordination: None,
             value: Some(match wall.thickness_low {
                 Some(t) => format!("{t} um ({:.1} d)", t as f64 / (2 * run.spec.classes[0].size) as f64),
@@ -358,6 +393,50 @@ fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
     Ok(rows)
 }
 
+/// The Fig. 7 rows summarised per cof over the seeds (empty with one seed): mean and
+/// range of bulk and deep phi, mean Z and iterations.
+fn fig7_over_seeds(rows: &[Row]) -> String {
+    let mut cofs: Vec<f64> = rows.iter().filter_map(|r| r.cof).collect();
+    cofs.sort_by(f64::total_cmp);
+    cofs.dedup();
+    let per: Vec<(f64, Vec<&Row>)> = cofs
+        .iter()
+        .map(|&c| (c, rows.iter().filter(|r| r.cof == Some(c)).collect()))
+        .collect();
+    if per.iter().all(|(_, v)| v.len() < 2) {
+        return String::new();
+    }
+    let stats = |v: &[&Row], f: fn(&Row) -> Option<f64>| {
+        let x: Vec<f64> = v.iter().filter_map(|r| f(r)).collect();
+        let mean = x.iter().sum::<f64>() / x.len().max(1) as f64;
+        let lo = x.iter().copied().fold(f64::INFINITY, f64::min);
+        let hi = x.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+        (mean, lo, hi)
+    };
+    let mut md = String::from(
+        "\nFig. 7 over the seeds (mean, min-max):\n\n| cof | seeds | bulk phi | deep phi | Z (Moore) | iterations |\n|---|---|---|---|---|---|\n",
+    );
+    for (c, v) in &per {
+        let b = stats(v, |r| r.phi_bulk);
+        let d = stats(v, |r| r.phi_deep);
+        let z = stats(v, |r| r.coordination);
+        let it = stats(v, |r| r.iterations.map(|i| i as f64));
+        md.push_str(&format!(
+            "| {c} | {} | {:.4} ({:.4}-{:.4}) | {:.4} ({:.4}-{:.4}) | {:.2} | {:.0} |\n",
+            v.len(),
+            b.0,
+            b.1,
+            b.2,
+            d.0,
+            d.1,
+            d.2,
+            z.0,
+            it.0
+        ));
+    }
+    md
+}
+
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
     v.map(|x| format!("{x:.digits$}"))
         .unwrap_or_else(|| "-".into())
@@ -366,7 +445,7 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
 pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     let scale = if a.full { Scale::Full } else { a.scale };
     let s = sizes(scale);
-    let runs = plan(&s, a.seed)?;
+    let runs = plan(&s, a.seed, &a.studies)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     let md_path = a.out.join("reproduce-paper.md");
@@ -413,8 +492,17 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     rows.sort_by_key(|r| order.iter().position(|o| *o == r.study).unwrap_or(99));
     let mut md = String::new();
     md.push_str(&format!(
-        "# cempack reproduce-paper ({:?} scale, seed {}, cempack {}, engine {})\n\n",
+        "# cempack reproduce-paper ({:?} scale, studies {}, seed {}, cempack {}, engine {})\n\n",
         scale,
+        if a.studies.is_empty() {
+            "all".to_string()
+        } else {
+            a.studies
+                .iter()
+                .map(|st| format!("{st:?}").to_lowercase())
+                .collect::<Vec<_>>()
+                .join(",")
+        },
         a.seed,
         cempack::VERSION,
         cempack::calibrate::engine_id()
@@ -439,6 +527,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             r.seconds
         ));
     }
+    md.push_str(&fig7_over_seeds(&rows));
     md.push_str(&format!(
         "\nTotal {:.0} s wall. Bulk phi: 2 mean diameters above the floor to 2 below the bed top; deep: from 4 d (formats/engine.md).\n",
         started.elapsed().as_secs_f64()
@@ -454,4 +543,43 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     })?;
     print!("{md}");
     Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(cof: f64, bulk: f64, deep: f64, it: u64) -> Row {
+        Row {
+            study: "Fig. 7",
+            case: String::new(),
+            phi_bulk: Some(bulk),
+            phi_deep: Some(deep),
+            cof: Some(cof),
+            coordination: Some(6.0),
+            value: None,
+            paper: String::new(),
+            iterations: Some(it),
+            stop: None,
+            seconds: 0.0,
+        }
+    }
+
+    #[test]
+    fn fig7_seed_summary_gives_mean_and_range_per_cof() {
+        assert_eq!(fig7_over_seeds(&[row(0.0, 0.6, 0.59, 10)]), "");
+        let md = fig7_over_seeds(&[
+            row(0.7, 0.55, 0.54, 10),
+            row(0.0, 0.62, 0.61, 30),
+            row(0.0, 0.60, 0.63, 10),
+        ]);
+        let lines: Vec<&str> = md.lines().filter(|l| l.starts_with("| 0")).collect();
+        assert_eq!(
+            lines,
+            [
+                "| 0 | 2 | 0.6100 (0.6000-0.6200) | 0.6200 (0.6100-0.6300) | 6.00 | 20 |",
+                "| 0.7 | 1 | 0.5500 (0.5500-0.5500) | 0.5400 (0.5400-0.5400) | 6.00 | 10 |",
+            ]
+        );
+    }
 }

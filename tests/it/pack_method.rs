@@ -364,6 +364,37 @@ fn reproduce_paper_tiny_runs_every_study() {
 }
 
 #[test]
+fn reproduce_paper_runs_only_the_studies_asked_for() {
+    let out = scratch("reproduce-fig8");
+    let o = cempack(&[
+        "reproduce-paper",
+        "--scale",
+        "tiny",
+        "--studies",
+        "fig8",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<Value> =
+        serde_json::from_slice(&std::fs::read(out.join("reproduce-paper.json")).unwrap()).unwrap();
+    let studies: Vec<&str> = rows.iter().map(|r| r["study"].as_str().unwrap()).collect();
+    assert_eq!(studies, ["Fig. 8", "Fig. 8"], "gravity mode and RSA only");
+    let md = String::from_utf8_lossy(&o.stdout);
+    assert!(md.contains("studies fig8"), "{md}");
+    let bad = cempack(&[
+        "reproduce-paper",
+        "--studies",
+        "fig3",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(!bad.status.success());
+    assert!(stderr(&bad).contains("fig3"), "{}", stderr(&bad));
+}
+
+#[test]
 fn the_default_is_auto_and_finds_each_builtin_cement_table() {
     for cement in ["cement140", "cement141", "cement152"] {
         let o = cempack(&["generate", "--psd", cement, "--dry-run"]);
