@@ -196,6 +196,9 @@ pub fn run_grid(
         format!("--window={}", params.stop.window),
         format!("--max-iterations={}", params.stop.max_iterations),
     ];
+    if params.stop.measure != crate::pack::StopMeasure::Bulk {
+        options.push(format!("--stop-on={}", params.stop.measure.name()));
+    }
     options.push(format!(
         "--box={}x{}x{}",
         spec.dims[0], spec.dims[1], spec.dims[2]

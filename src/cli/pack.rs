@@ -4,7 +4,7 @@ use crate::cli::progress::Bar;
 use crate::cli::psd_args::PsdArgs;
 use anyhow::{bail, Context};
 use cempack::grain::{Digitisation, GrainLibrary};
-use cempack::pack::{BedSpec, GrainClass, Mode, PackParams};
+use cempack::pack::{BedSpec, GrainClass, Mode, PackParams, StopMeasure};
 use clap::{Args, ValueEnum};
 use serde::Serialize;
 use std::path::PathBuf;
@@ -19,6 +19,15 @@ pub enum ModeArg {
     Gravity,
     /// RSA only: no moves (the box is filled up to saturation or --count).
     Rsa,
+}
+
+/// Stop-rule windows.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
+pub enum StopOnArg {
+    /// The bulk window, 2 d above the floor to 2 d below the bed top.
+    Bulk,
+    /// The deep window, from 4 d above the floor.
+    Deep,
 }
 
 /// Digitisation rules.
@@ -100,6 +109,11 @@ pub struct PackArgs {
     /// Iterations per window of the stop rule.
     #[arg(long, default_value_t = 500)]
     pub window: u64,
+    /// The packing fraction the stop rule watches: the bulk window (2 d above the
+    /// floor), or the deep window (from 4 d), which waits for the upper layers to stop
+    /// compacting (about twice the iterations at cof 0).
+    #[arg(long, value_enum, default_value = "bulk", value_name = "WINDOW")]
+    pub stop_on: StopOnArg,
     /// Compute every particle every iteration (no free-fall skip; same result, slower).
     #[arg(long)]
     pub no_skip: bool,
@@ -323,6 +337,10 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
     };
     params.stop.max_iterations = a.max_iterations;
     params.stop.window = a.window;
+    params.stop.measure = match a.stop_on {
+        StopOnArg::Bulk => StopMeasure::Bulk,
+        StopOnArg::Deep => StopMeasure::Deep,
+    };
     if params.mode == Mode::Rsa {
         params.rsa_tries = 20_000;
     }

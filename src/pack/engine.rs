@@ -6,7 +6,7 @@ use super::grid::Grid;
 use super::measure::{self, Measures};
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
 use super::shape::{separation, shift_bit, PairEntry, Shape, FACE_BITS, REST_BIT};
-use super::{BedSpec, ClassCount, Mode, PackParams, PackResult, StopReason};
+use super::{BedSpec, ClassCount, Mode, PackParams, PackResult, StopMeasure, StopReason};
 use crate::error::{Error, Result};
 use crate::grain::MOVES;
 use crate::particle::Particle;
@@ -97,7 +97,8 @@ pub struct Bed {
     iso_gap: i32,
     moves: u64,
     classes: Vec<ClassCount>,
-    history: Vec<(f64, f64, usize)>,
+    /// Per iteration: bulk phi, mean height, moved count, deep phi.
+    history: Vec<(f64, f64, usize, f64)>,
     stop: Option<StopReason>,
     scratch: Vec<(u32, [i32; 3])>,
     mean_diameter: f64,
@@ -1213,8 +1214,8 @@ impl Bed {
         }
         self.t += 1;
         self.update_horizons();
-        let (phi, h) = self.quick_measures();
-        self.history.push((phi, h, moved));
+        let (phi, h, deep) = self.quick_measures();
+        self.history.push((phi, h, moved, deep));
         StepStats {
             iteration: self.t,
             moved,
@@ -1226,14 +1227,17 @@ impl Bed {
 
     /// Bulk phi by the window rule and the mean reference height, from the running
     /// z-profile.
-    fn quick_measures(&mut self) -> (f64, f64) {
+    fn quick_measures(&mut self) -> (f64, f64, f64) {
         let top = self.bed_top();
-        let w = measure::bulk_window(top, self.mean_diameter, 2.0);
         let area = (self.dims[0] as i64 * self.dims[1] as i64) as f64;
-        let solid: i64 = self.profile[w.z0..w.z1].iter().sum();
-        let phi = solid as f64 / (area * (w.z1 - w.z0).max(1) as f64);
+        let phi_in = |w: measure::Window| {
+            let solid: i64 = self.profile[w.z0..w.z1].iter().sum();
+            solid as f64 / (area * (w.z1 - w.z0).max(1) as f64)
+        };
+        let phi = phi_in(measure::bulk_window(top, self.mean_diameter, 2.0));
+        let deep = phi_in(measure::bulk_window(top, self.mean_diameter, 4.0));
         let h = self.height_sum as f64 / self.pos.len().max(1) as f64;
-        (phi, h)
+        (phi, h, deep)
     }
 
     /// Top of the bed: one above the 98th percentile of the grains' highest voxels,
@@ -1598,9 +1602,14 @@ impl Bed {
         let w = self.params.stop.window as usize;
         let n = self.history.len();
         if n >= 2 * w {
-            let mean = |r: &[(f64, f64, usize)], k: usize| {
+            let deep = self.params.stop.measure == StopMeasure::Deep;
+            let mean = |r: &[(f64, f64, usize, f64)], k: usize| {
                 r.iter()
-                    .map(|v| if k == 0 { v.0 } else { v.1 })
+                    .map(|v| match k {
+                        0 if deep => v.3,
+                        0 => v.0,
+                        _ => v.1,
+                    })
                     .sum::<f64>()
                     / r.len() as f64
             };
@@ -1775,6 +1784,46 @@ impl Bed {
                 .copied()
                 .zip(self.shape_of.iter().copied())
                 .collect(),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::grain::Digitisation;
+
+    /// A bed whose history has a flat bulk phi and a deep phi still rising by 1 % per
+    /// window: the bulk rule stops it, the deep rule does not until the deep phi is flat.
+    #[test]
+    fn stop_rule_watches_the_window_it_is_given() {
+        let spec = BedSpec {
+            dims: [20, 20, 40],
+            resolution_um: 1.0,
+            digitisation: Digitisation::Paper,
+            classes: vec![],
+        };
+        let history = |deep_step: f64| -> Vec<(f64, f64, usize, f64)> {
+            (0..20)
+                .map(|k| (0.6, 10.0, 1, 0.55 + deep_step * (k / 10) as f64))
+                .collect()
+        };
+        for (measure, deep_step, settled) in [
+            (StopMeasure::Bulk, 0.0055, true),
+            (StopMeasure::Deep, 0.0055, false),
+            (StopMeasure::Deep, 0.0, true),
+        ] {
+            let mut params = PackParams::default();
+            params.stop.window = 10;
+            params.stop.measure = measure;
+            let mut bed = Bed::from_grains(&params, &spec, &[(2, [5, 5, 10])]).unwrap();
+            bed.history = history(deep_step);
+            let got = bed.check_stop();
+            assert_eq!(
+                got == Some(StopReason::Settled),
+                settled,
+                "{measure:?}, deep step {deep_step}: {got:?}"
+            );
         }
     }
 }

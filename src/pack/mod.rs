@@ -95,19 +95,47 @@ impl Mode {
     }
 }
 
+/// The packing fraction the stop rule watches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StopMeasure {
+    /// The bulk window (2 d above the floor to 2 d below the bed top): the default.
+    #[default]
+    Bulk,
+    /// The deep window (from 4 d above the floor): waits for the upper layers, which
+    /// compact last (a cof-0 bed takes about twice the iterations).
+    Deep,
+}
+
+impl StopMeasure {
+    /// The name used in `bed.json` and on the command line.
+    ///
+    /// ```
+    /// assert_eq!(cempack::pack::StopMeasure::Deep.name(), "deep");
+    /// ```
+    pub fn name(self) -> &'static str {
+        match self {
+            StopMeasure::Bulk => "bulk",
+            StopMeasure::Deep => "deep",
+        }
+    }
+}
+
 /// When a run stops.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct StopRule {
     /// Iterations per averaging window.
     pub window: u64,
-    /// Stop when the means of the bulk packing fraction over two consecutive windows
-    /// differ by less than this, relative...
+    /// Stop when the means of the packing fraction (of the `measure` window) over two
+    /// consecutive windows differ by less than this, relative...
     pub phi_rel_tol: f64,
     /// ... and the means of the mean centre height differ by less than this, relative.
     pub height_rel_tol: f64,
     /// Hard cap on the iterations.
     pub max_iterations: u64,
+    /// Which packing fraction the rule watches.
+    pub measure: StopMeasure,
 }
 
 impl Default for StopRule {
@@ -117,6 +145,7 @@ impl Default for StopRule {
             phi_rel_tol: 5e-4,
             height_rel_tol: 1e-3,
             max_iterations: 20_000,
+            measure: StopMeasure::Bulk,
         }
     }
 }

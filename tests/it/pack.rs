@@ -252,6 +252,45 @@ fn pack_cli_writes_outputs_and_is_thread_independent() {
 }
 
 #[test]
+fn pack_cli_stop_on_is_recorded_and_used() {
+    let mut iterations = Vec::new();
+    for stop_on in ["bulk", "deep"] {
+        let dir = scratch(&format!("pack-stop-{stop_on}"));
+        let o = cempack(&[
+            "pack",
+            "--radius",
+            "3",
+            "--count",
+            "150",
+            "--box",
+            "30x30x400",
+            "--cof",
+            "0",
+            "--seed",
+            "3",
+            "--window",
+            "100",
+            "--stop-on",
+            stop_on,
+            "--max-iterations",
+            "3000",
+            "--no-image",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let json: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("bed.json")).unwrap()).unwrap();
+        assert_eq!(json["params"]["stop"]["measure"], stop_on);
+        iterations.push(json["iterations"].as_u64().unwrap());
+    }
+    // The rule reaches the engine: the two windows settle at different iterations (the
+    // rule itself is tested on a synthetic history in `pack::engine`).
+    assert_ne!(iterations[0], iterations[1]);
+}
+
+#[test]
 fn pack_cli_rejects_bad_input() {
     let dir = scratch("pack-bad");
     let out = dir.to_str().unwrap();
