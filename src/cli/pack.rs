@@ -30,6 +30,15 @@ pub enum StopOnArg {
     Deep,
 }
 
+impl StopOnArg {
+    pub(crate) fn measure(self) -> StopMeasure {
+        match self {
+            StopOnArg::Bulk => StopMeasure::Bulk,
+            StopOnArg::Deep => StopMeasure::Deep,
+        }
+    }
+}
+
 /// Digitisation rules.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
 pub enum RuleArg {
@@ -337,10 +346,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
     };
     params.stop.max_iterations = a.max_iterations;
     params.stop.window = a.window;
-    params.stop.measure = match a.stop_on {
-        StopOnArg::Bulk => StopMeasure::Bulk,
-        StopOnArg::Deep => StopMeasure::Deep,
-    };
+    params.stop.measure = a.stop_on.measure();
     if params.mode == Mode::Rsa {
         params.rsa_tries = 20_000;
     }

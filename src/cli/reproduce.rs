@@ -11,7 +11,7 @@ use anyhow::Context;
 use cempack::analysis;
 use cempack::generate::example_job;
 use cempack::grain::Digitisation;
-use cempack::pack::{self, BedSpec, GrainClass, Mode, PackParams};
+use cempack::pack::{self, BedSpec, GrainClass, Mode, PackParams, StopMeasure};
 use cempack::psd::PsdModel;
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
@@ -61,6 +61,11 @@ pub struct ReproduceArgs {
     /// Master seed (run k of a study uses seed + k).
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
+    /// The window whose phi the engine's stop rule watches in every run: the deep one
+    /// (from 4 d above the floor) waits for the upper layers, which compact last; `bulk`
+    /// is `cempack pack`'s default.
+    #[arg(long, value_enum, default_value = "deep", value_name = "WINDOW")]
+    pub stop_on: super::pack::StopOnArg,
     /// Run only these studies (comma-separated) [default: all].
     #[arg(long, value_enum, value_delimiter = ',', value_name = "STUDY")]
     pub studies: Vec<Study>,
@@ -152,7 +157,7 @@ fn sizes(scale: Scale) -> Sizes {
             fig7_l: 400,
             fig7_count: 6000,
             fig7_lz: Some(2300),
-            cap: 12000,
+            cap: 20000,
             seeds: 3,
             fig5_ld: vec![5, 10, 15, 20, 25],
             psd_l: 320,
@@ -196,16 +201,22 @@ fn psd_spec(model: PsdModel, l: usize) -> anyhow::Result<BedSpec> {
     Ok(b.spec)
 }
 
-fn base_params(seed: u64, cap: u64) -> PackParams {
+fn base_params(seed: u64, cap: u64, stop_on: StopMeasure) -> PackParams {
     let mut p = PackParams {
         seed,
         ..PackParams::default()
     };
     p.stop.max_iterations = cap;
+    p.stop.measure = stop_on;
     p
 }
 
-fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>> {
+fn plan(
+    s: &Sizes,
+    seed: u64,
+    studies: &[Study],
+    stop_on: StopMeasure,
+) -> anyhow::Result<Vec<RunSpec>> {
     let mut runs = Vec::new();
     let wants = |st: Study| studies.is_empty() || studies.contains(&st);
     let r = s.radius;
@@ -224,7 +235,7 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
             if !wants(Study::Fig7) {
                 break;
             }
-            let mut p = base_params(seed + k, s.cap);
+            let mut p = base_params(seed + k, s.cap, stop_on);
             p.cof = cof;
             runs.push(RunSpec {
                 study: "Fig. 7",
@@ -238,7 +249,7 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
         if !wants(Study::Fig8) {
             continue;
         }
-        let mut p = base_params(seed + k, s.cap);
+        let mut p = base_params(seed + k, s.cap, stop_on);
         p.mode = Mode::Gravity;
         runs.push(RunSpec {
             study: "Fig. 8",
@@ -248,7 +259,7 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
             params: p,
             rev_and_wall: false,
         });
-        let mut p = base_params(seed + k, s.cap);
+        let mut p = base_params(seed + k, s.cap, stop_on);
         p.mode = Mode::Rsa;
         p.rsa_tries = 20_000;
         let rsa_count = mono_count(r, s.fig7_l) * 2;
@@ -268,13 +279,13 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
             case: format!("L/d {ld} (L = {l}), cof 0"),
             paper: "~0.64 for L/d > 20".into(),
             spec: mono_spec(r, l, mono_count(r, l), None),
-            params: base_params(seed, s.cap),
+            params: base_params(seed, s.cap, stop_on),
             rev_and_wall: false,
         });
     }
     for &cof in s.psd_cofs.iter().filter(|_| wants(Study::Fig9)) {
         for &sigma in &s.sigmas {
-            let mut p = base_params(seed, s.cap);
+            let mut p = base_params(seed, s.cap, stop_on);
             p.cof = cof;
             runs.push(RunSpec {
                 study: "Fig. 9",
@@ -295,7 +306,7 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
             });
         }
         for &n in &s.weibull_n {
-            let mut p = base_params(seed, s.cap);
+            let mut p = base_params(seed, s.cap, stop_on);
             p.cof = cof;
             // x0 so that the volume-median diameter is the log-normal's.
             let x0 = s.psd_median_um / std::f64::consts::LN_2.powf(1.0 / n);
@@ -445,7 +456,7 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
 pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     let scale = if a.full { Scale::Full } else { a.scale };
     let s = sizes(scale);
-    let runs = plan(&s, a.seed, &a.studies)?;
+    let runs = plan(&s, a.seed, &a.studies, a.stop_on.measure())?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     let md_path = a.out.join("reproduce-paper.md");
@@ -492,7 +503,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     rows.sort_by_key(|r| order.iter().position(|o| *o == r.study).unwrap_or(99));
     let mut md = String::new();
     md.push_str(&format!(
-        "# cempack reproduce-paper ({:?} scale, studies {}, seed {}, cempack {}, engine {})\n\n",
+        "# cempack reproduce-paper ({:?} scale, studies {}, seed {}, stop on the {} window, cap {}, cempack {}, engine {})\n\n",
         scale,
         if a.studies.is_empty() {
             "all".to_string()
@@ -504,6 +515,8 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
                 .join(",")
         },
         a.seed,
+        a.stop_on.measure().name(),
+        s.cap,
         cempack::VERSION,
         cempack::calibrate::engine_id()
     ));
