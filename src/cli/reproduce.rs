@@ -5,7 +5,7 @@
 //! contact step (3.4), Fig. 5 phi vs L/d (3.2), Fig. 6 REV size (3.2), Fig. 9 log-normal
 //! and Weibull PSDs of increasing spread (3.5), the wall-effect thickness (3.4). Every run
 //! is independent and seeded, so the runs go in parallel and the table is the same for
-//! any thread count.
+//! any thread count. Output files and the sizes of each scale: `formats/reproduce-paper.md`.
 
 use anyhow::Context;
 use cempack::analysis;
