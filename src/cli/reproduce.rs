@@ -113,6 +113,8 @@ struct Sizes {
     fig7_count: usize,
     fig7_lz: Option<usize>,
     cap: u64,
+    /// Iterations per window of the stop rule.
+    window: u64,
     seeds: u64,
     fig5_ld: Vec<usize>,
     psd_l: usize,
@@ -130,6 +132,7 @@ fn sizes(scale: Scale) -> Sizes {
             fig7_count: 260,
             fig7_lz: None,
             cap: 1500,
+            window: 500,
             seeds: 1,
             fig5_ld: vec![3, 5],
             psd_l: 30,
@@ -144,6 +147,7 @@ fn sizes(scale: Scale) -> Sizes {
             fig7_count: 1400,
             fig7_lz: None,
             cap: 8000,
+            window: 500,
             seeds: 1,
             fig5_ld: vec![5, 10, 15],
             psd_l: 100,
@@ -158,6 +162,7 @@ fn sizes(scale: Scale) -> Sizes {
             fig7_count: 6000,
             fig7_lz: Some(2300),
             cap: 20000,
+            window: 1000,
             seeds: 3,
             fig5_ld: vec![5, 10, 15, 20, 25],
             psd_l: 320,
@@ -201,12 +206,13 @@ fn psd_spec(model: PsdModel, l: usize) -> anyhow::Result<BedSpec> {
     Ok(b.spec)
 }
 
-fn base_params(seed: u64, cap: u64, stop_on: StopMeasure) -> PackParams {
+fn base_params(seed: u64, s: &Sizes, stop_on: StopMeasure) -> PackParams {
     let mut p = PackParams {
         seed,
         ..PackParams::default()
     };
-    p.stop.max_iterations = cap;
+    p.stop.max_iterations = s.cap;
+    p.stop.window = s.window;
     p.stop.measure = stop_on;
     p
 }
@@ -235,7 +241,7 @@ fn plan(
             if !wants(Study::Fig7) {
                 break;
             }
-            let mut p = base_params(seed + k, s.cap, stop_on);
+            let mut p = base_params(seed + k, s, stop_on);
             p.cof = cof;
             runs.push(RunSpec {
                 study: "Fig. 7",
@@ -249,7 +255,7 @@ fn plan(
         if !wants(Study::Fig8) {
             continue;
         }
-        let mut p = base_params(seed + k, s.cap, stop_on);
+        let mut p = base_params(seed + k, s, stop_on);
         p.mode = Mode::Gravity;
         runs.push(RunSpec {
             study: "Fig. 8",
@@ -259,7 +265,7 @@ fn plan(
             params: p,
             rev_and_wall: false,
         });
-        let mut p = base_params(seed + k, s.cap, stop_on);
+        let mut p = base_params(seed + k, s, stop_on);
         p.mode = Mode::Rsa;
         p.rsa_tries = 20_000;
         let rsa_count = mono_count(r, s.fig7_l) * 2;
@@ -279,13 +285,13 @@ fn plan(
             case: format!("L/d {ld} (L = {l}), cof 0"),
             paper: "~0.64 for L/d > 20".into(),
             spec: mono_spec(r, l, mono_count(r, l), None),
-            params: base_params(seed, s.cap, stop_on),
+            params: base_params(seed, s, stop_on),
             rev_and_wall: false,
         });
     }
     for &cof in s.psd_cofs.iter().filter(|_| wants(Study::Fig9)) {
         for &sigma in &s.sigmas {
-            let mut p = base_params(seed, s.cap, stop_on);
+            let mut p = base_params(seed, s, stop_on);
             p.cof = cof;
             runs.push(RunSpec {
                 study: "Fig. 9",
@@ -306,7 +312,7 @@ fn plan(
             });
         }
         for &n in &s.weibull_n {
-            let mut p = base_params(seed, s.cap, stop_on);
+            let mut p = base_params(seed, s, stop_on);
             p.cof = cof;
             // x0 so that the volume-median diameter is the log-normal's.
             let x0 = s.psd_median_um / std::f64::consts::LN_2.powf(1.0 / n);
@@ -503,7 +509,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     rows.sort_by_key(|r| order.iter().position(|o| *o == r.study).unwrap_or(99));
     let mut md = String::new();
     md.push_str(&format!(
-        "# cempack reproduce-paper ({:?} scale, studies {}, seed {}, stop on the {} window, cap {}, cempack {}, engine {})\n\n",
+        "# cempack reproduce-paper ({:?} scale, studies {}, seed {}, stop on the {} window, windows of {} iterations, cap {}, cempack {}, engine {})\n\n",
         scale,
         if a.studies.is_empty() {
             "all".to_string()
@@ -516,6 +522,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         },
         a.seed,
         a.stop_on.measure().name(),
+        s.window,
         s.cap,
         cempack::VERSION,
         cempack::calibrate::engine_id()
