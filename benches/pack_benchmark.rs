@@ -1,9 +1,18 @@
 //! The paper's benchmark: 6000 spheres r = 9 in 400x400x2300, RSA to stable.
 //!
-//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--classes SIZE:COUNT,...] [--threads T] [--no-skip] [--trace K]`
+//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--classes SIZE:COUNT,...] [--threads T] [--no-skip] [--trace K] [--trace-deep K [--slab V]] [--no-settle] [--max N]`
 //!
 //! Prints one line per K iterations (moving, free fall, phi) with `--trace K`, then a
 //! summary line with the wall seconds of the RSA start and of the run.
+//!
+//! `--trace-deep K` prints every K iterations a line `deep it N bulk .. deep .. lower ..
+//! upper .. top .. h .. slabs ..`: the bulk and deep phi of [`Measures`], the solid
+//! fraction of the lower and upper halves of the bulk window, the bed top, the mean
+//! reference height, and the solid fraction of slabs of V voxels (default 18, one
+//! diameter of r = 9) from the floor up to the bed top (the last slab may be shorter;
+//! its length is printed after a `/`). `--no-settle` runs to `--max N` iterations; with
+//! `--trace-deep` it also prints a `settled:` line at the first iteration where the
+//! default stop rule would have stopped the run.
 
 use cempack::grain::Digitisation;
 use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
@@ -53,6 +62,13 @@ fn main() {
     let trace: u64 = get("--trace")
         .map(|v| v.parse().expect("--trace"))
         .unwrap_or(0);
+    let trace_deep: u64 = get("--trace-deep")
+        .map(|v| v.parse().expect("--trace-deep"))
+        .unwrap_or(0);
+    let slab: usize = get("--slab")
+        .map(|v| v.parse().expect("--slab"))
+        .unwrap_or(18);
+    assert!(slab > 0, "--slab must be positive");
     // `--classes SIZE:COUNT,...` (genmic diameters, e.g. from `cempack pack --dry-run`)
     // replaces the mono-sized bed.
     let spec = match get("--classes") {
@@ -85,10 +101,34 @@ fn main() {
     let mut bed = Bed::from_rsa(&params, &spec).expect("rsa");
     let rsa = t0.elapsed().as_secs_f64();
     let t1 = Instant::now();
-    if trace > 0 {
+    if trace > 0 || trace_deep > 0 {
+        let mut first_settled: Option<u64> = None;
         loop {
             let s = bed.step();
-            if s.iteration % trace == 0 {
+            if trace_deep > 0
+                && no_settle
+                && first_settled.is_none()
+                && s.iteration > 2 * params.stop.window
+                && s.iteration < params.stop.max_iterations
+                && bed.settled()
+            {
+                first_settled = Some(s.iteration);
+                let m = bed.measures();
+                println!(
+                    "settled: the default stop rule first fires at it {} (bulk {:.4} deep {:.4})",
+                    s.iteration, m.packing_fraction_bulk, m.packing_fraction_deep
+                );
+            }
+            if trace_deep > 0 && s.iteration % trace_deep == 0 {
+                print_deep(
+                    &mut bed,
+                    s.iteration,
+                    s.mean_height,
+                    slab,
+                    t1.elapsed().as_secs_f64(),
+                );
+            }
+            if trace > 0 && s.iteration % trace == 0 {
                 println!(
                     "it {:6} moved {:5} falling {:5} phi {:.4} h {:.1} t {:.2}s",
                     s.iteration,
@@ -121,4 +161,38 @@ fn main() {
         spec.dims, params.cof, params.seed, rsa, run, rsa + run, r.iterations, r.stop_reason,
         m.packing_fraction_bulk, m.packing_fraction_deep, m.coordination_mean, m.face_contacts_mean, r.pair_entries
     );
+}
+
+/// One `--trace-deep` line (see the header).
+fn print_deep(bed: &mut Bed, iteration: u64, mean_height: f64, slab: usize, secs: f64) {
+    let m = bed.measures();
+    let p = &m.profile;
+    let mean = |z0: usize, z1: usize| {
+        let z1 = z1.min(p.len());
+        let z0 = z0.min(z1);
+        p[z0..z1].iter().sum::<f64>() / (z1 - z0).max(1) as f64
+    };
+    let (b0, b1) = (m.bulk_window.z0, m.bulk_window.z1);
+    let mid = (b0 + b1) / 2;
+    let mut line = format!(
+        "deep it {:6} bulk {:.4} deep {:.4} lower {:.4} upper {:.4} top {} h {:.1} t {:.2}s slabs",
+        iteration,
+        m.packing_fraction_bulk,
+        m.packing_fraction_deep,
+        mean(b0, mid),
+        mean(mid, b1),
+        m.bed_top,
+        mean_height,
+        secs
+    );
+    let mut z = 0;
+    while z < p.len() {
+        let z1 = (z + slab).min(p.len());
+        line.push_str(&format!(" {:.4}", mean(z, z1)));
+        if z1 - z < slab {
+            line.push_str(&format!("/{}", z1 - z));
+        }
+        z = z1;
+    }
+    println!("{line}");
 }
