@@ -783,10 +783,15 @@ pub fn cache_name(job: &Job, m: &PackMethod) -> Result<String> {
     let mut params = m.params.clone();
     params.cof = 0.0;
     params.seed = 0;
+    let mut value = serde_json::to_string(&params).unwrap_or_default();
+    if params.stop.measure == crate::pack::StopMeasure::Bulk {
+        // Tables cached before the stop rule had a choice of window keep their names.
+        value = value.replace(",\"measure\":\"bulk\"", "");
+    }
     let text = format!(
         "{key}|{}|{}|{:?}|{}",
         crate::calibrate::engine_id(),
-        serde_json::to_string(&params).unwrap_or_default(),
+        value,
         [
             job.lattice.dims[0],
             job.lattice.dims[1],
@@ -879,4 +884,27 @@ pub fn store_table(
         Ok(())
     })?;
     Ok(p)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The cache name of a bulk-rule method hashes the parameters as they were
+    /// serialised before `stop.measure` existed (so old caches are still found); a
+    /// deep-rule method gets another name.
+    #[test]
+    fn cache_name_keeps_pre_stop_measure_names() {
+        let json = serde_json::to_string(&crate::pack::PackParams::default()).unwrap();
+        assert!(json.contains(",\"measure\":\"bulk\"}"), "{json}");
+        let job = crate::generate::example_job([60, 60, 60], 0.4);
+        let bulk = PackMethod::new(CofSource::Fixed(0.0));
+        let mut deep = PackMethod::new(CofSource::Fixed(0.0));
+        deep.params.stop.measure = crate::pack::StopMeasure::Deep;
+        let (a, b) = (
+            cache_name(&job, &bulk).unwrap(),
+            cache_name(&job, &deep).unwrap(),
+        );
+        assert_ne!(a, b);
+    }
 }

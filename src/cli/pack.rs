@@ -120,7 +120,8 @@ pub struct PackArgs {
     pub window: u64,
     /// The packing fraction the stop rule watches: the bulk window (2 d above the
     /// floor), or the deep window (from 4 d), which waits for the upper layers to stop
-    /// compacting (about twice the iterations at cof 0).
+    /// compacting (use it with --window 1000: windows of 500 are too short to see the
+    /// creep of a cof-0 bed through the noise).
     #[arg(long, value_enum, default_value = "bulk", value_name = "WINDOW")]
     pub stop_on: StopOnArg,
     /// Compute every particle every iteration (no free-fall skip; same result, slower).

@@ -32,7 +32,7 @@ pub enum Scale {
 }
 
 /// One of the paper's studies (Fig. 6, the REV, and the wall effect are measured on the
-/// Fig. 7 bed at cof 0, seed 1, so they come with `fig7`).
+/// Fig. 7 bed at cof 0 of the first seed, so they come with `fig7`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, Serialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Study {

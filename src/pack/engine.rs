@@ -1225,8 +1225,8 @@ impl Bed {
         }
     }
 
-    /// Bulk phi by the window rule and the mean reference height, from the running
-    /// z-profile.
+    /// Bulk phi by the window rule, the mean reference height and the deep phi, from
+    /// the running z-profile.
     fn quick_measures(&mut self) -> (f64, f64, f64) {
         let top = self.bed_top();
         let area = (self.dims[0] as i64 * self.dims[1] as i64) as f64;
@@ -1596,8 +1596,8 @@ impl Bed {
         }
     }
 
-    /// The stop rule: window means of bulk phi and mean height over two consecutive
-    /// windows, or the iteration cap.
+    /// The stop rule: window means of bulk (or, with `stop.measure = deep`, deep) phi
+    /// and of the mean height over two consecutive windows, or the iteration cap.
     fn check_stop(&self) -> Option<StopReason> {
         let w = self.params.stop.window as usize;
         let n = self.history.len();

@@ -103,7 +103,9 @@ pub enum StopMeasure {
     #[default]
     Bulk,
     /// The deep window (from 4 d above the floor): waits for the upper layers, which
-    /// compact last (a cof-0 bed takes about twice the iterations).
+    /// compact last. With windows of 1000 iterations a cof-0 bed of the paper's
+    /// benchmark runs about 2.7 times as long as with the default rule; with windows of
+    /// 500 the noise lets it fire about as early as the bulk rule.
     Deep,
 }
 

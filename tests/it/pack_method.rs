@@ -1,7 +1,7 @@
 //! `generate --method pack|auto`: a target reached through the calibrated cof, the box
 //! cut from the bulk of a packed bed, the fines added by RSA, every fall-back and error.
 
-use crate::common::{cempack, scratch, stderr};
+use crate::common::{cempack, fixture, scratch, stderr};
 use serde_json::Value;
 use std::path::Path;
 
@@ -360,6 +360,51 @@ fn reproduce_paper_tiny_runs_every_study() {
         rows.iter().filter(|r| r["study"] == "Fig. 7").count(),
         5,
         "one row per cof"
+    );
+}
+
+/// A table cached by an earlier cempack (before the stop rule had a choice of window,
+/// fixtures/calibration-cache/) is still found under its name: the cache name of the
+/// default engine settings did not change.
+#[test]
+fn a_table_cached_by_an_earlier_version_is_still_found() {
+    let cache = scratch("old-cache");
+    let name = "calibration-1cf7740406c5339f.json";
+    std::fs::copy(
+        fixture(&format!("calibration-cache/{name}")),
+        cache.join(name),
+    )
+    .unwrap();
+    let o = cempack(&[
+        "generate",
+        "--psd-model",
+        "lognormal",
+        "--median-um",
+        "6",
+        "--sigma",
+        "0.3",
+        "--max-diameter-um",
+        "24",
+        "--size",
+        "40",
+        "--wc",
+        "0.35",
+        "--method",
+        "auto",
+        "--calibration-cache",
+        cache.to_str().unwrap(),
+        "--out",
+        cache.to_str().unwrap(),
+        "--dry-run",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let text = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        text.contains(&format!(
+            "calibration table cached {}",
+            cache.join(name).display()
+        )),
+        "{text}"
     );
 }
 
