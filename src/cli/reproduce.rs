@@ -66,6 +66,12 @@ pub struct ReproduceArgs {
     /// is `cempack pack`'s default.
     #[arg(long, value_enum, default_value = "deep", value_name = "WINDOW")]
     pub stop_on: super::pack::StopOnArg,
+    /// Iteration cap of every run [default: the scale's: 1500, 8000, 20000].
+    #[arg(long, value_name = "N")]
+    pub max_iterations: Option<u64>,
+    /// Iterations per window of the stop rule [default: the scale's: 500, 500, 1000].
+    #[arg(long, value_name = "N")]
+    pub window: Option<u64>,
     /// Run only these studies (comma-separated) [default: all].
     #[arg(long, value_enum, value_delimiter = ',', value_name = "STUDY")]
     pub studies: Vec<Study>,
@@ -461,7 +467,14 @@ fn fmt_opt(v: Option<f64>, digits: usize) -> String {
 
 pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     let scale = if a.full { Scale::Full } else { a.scale };
-    let s = sizes(scale);
+    let mut s = sizes(scale);
+    if let Some(n) = a.max_iterations {
+        s.cap = n;
+    }
+    if let Some(w) = a.window {
+        anyhow::ensure!(w >= 1, "--window must be at least 1");
+        s.window = w;
+    }
     let runs = plan(&s, a.seed, &a.studies, a.stop_on.measure())?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;

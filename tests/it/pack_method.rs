@@ -417,6 +417,10 @@ fn reproduce_paper_runs_only_the_studies_asked_for() {
         "tiny",
         "--studies",
         "fig8",
+        "--max-iterations",
+        "400",
+        "--window",
+        "50",
         "--out",
         out.to_str().unwrap(),
         "--quiet",
@@ -427,7 +431,15 @@ fn reproduce_paper_runs_only_the_studies_asked_for() {
     let studies: Vec<&str> = rows.iter().map(|r| r["study"].as_str().unwrap()).collect();
     assert_eq!(studies, ["Fig. 8", "Fig. 8"], "gravity mode and RSA only");
     let md = String::from_utf8_lossy(&o.stdout);
-    assert!(md.contains("studies fig8"), "{md}");
+    assert!(
+        md.contains(
+            "studies fig8, seed 1, stop on the deep window, windows of 50 iterations, cap 400,"
+        ),
+        "{md}"
+    );
+    assert!(rows
+        .iter()
+        .all(|r| r["iterations"].as_u64().unwrap() <= 400));
     let bad = cempack(&[
         "reproduce-paper",
         "--studies",
