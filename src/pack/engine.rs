@@ -1374,6 +1374,10 @@ impl Bed {
         }
         let mut h = (zb - 1) as u64;
         h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
+        if self.listed_blocker(i) {
+            out.diag[3] += 1;
+            return Some(out);
+        }
         let mut nb = Vec::new();
         self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
         for &(j, d) in &nb {
@@ -1407,6 +1411,32 @@ impl Bed {
         Some(out)
     }
 
+    /// A cheap sufficient test that the horizon of candidate `i` is 0, from its
+    /// neighbour list before the wide grid query: an active body that is not itself a
+    /// candidate and is not clear of `i` even for one iteration (`pair_clear` 0). The
+    /// query would find that body at the same offset and set the horizon to 0 (it can
+    /// be no co-falling partner: only candidates are), so the result is the same; the
+    /// partners the query would have recorded for `i` have no effect once its horizon
+    /// is 0. Falling particles' lists are not kept up to date: not used for them.
+    fn listed_blocker(&self, i: usize) -> bool {
+        if self.falling[i] {
+            return false;
+        }
+        let t = self.t;
+        let shapes = &self.cache.shapes;
+        let a = &shapes[self.shape_of[i]];
+        let up = self.upos[i];
+        self.nbrs[i].iter().any(|nb| {
+            let j = nb.j as usize;
+            if self.cand[j] || (self.falling[j] && self.fall_until[j] > t) {
+                return false;
+            }
+            let q = self.upos[j];
+            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+            pair_clear(a, &shapes[nb.shape as usize], d) == 0
+        })
+    }
+
     /// Horizon of candidate `i` at the start of iteration `t` (0: it cannot fall now).
     /// Other candidates that can fall with `i` at their present offset are not counted
     /// but pushed to `partners` with the bound that applies if they do not fall.
@@ -1424,6 +1454,10 @@ impl Bed {
         }
         let mut h = (zb - 1) as u64;
         h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
+        if self.listed_blocker(i) {
+            self.diag[3] += 1;
+            return 0;
+        }
         let mut nb = std::mem::take(&mut self.scratch);
         nb.clear();
         self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
