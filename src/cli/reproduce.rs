@@ -121,6 +121,8 @@ struct Sizes {
     cap: u64,
     /// Iterations per window of the stop rule.
     window: u64,
+    /// The window whose phi the stop rule watches.
+    measure: StopMeasure,
     seeds: u64,
     fig5_ld: Vec<usize>,
     psd_l: usize,
@@ -139,6 +141,7 @@ fn sizes(scale: Scale) -> Sizes {
             fig7_lz: None,
             cap: 1500,
             window: 500,
+            measure: StopMeasure::Deep,
             seeds: 1,
             fig5_ld: vec![3, 5],
             psd_l: 30,
@@ -154,6 +157,7 @@ fn sizes(scale: Scale) -> Sizes {
             fig7_lz: None,
             cap: 8000,
             window: 500,
+            measure: StopMeasure::Deep,
             seeds: 1,
             fig5_ld: vec![5, 10, 15],
             psd_l: 100,
@@ -169,6 +173,7 @@ fn sizes(scale: Scale) -> Sizes {
             fig7_lz: Some(2300),
             cap: 20000,
             window: 1000,
+            measure: StopMeasure::Deep,
             seeds: 3,
             fig5_ld: vec![5, 10, 15, 20, 25],
             psd_l: 320,
@@ -212,23 +217,18 @@ fn psd_spec(model: PsdModel, l: usize) -> anyhow::Result<BedSpec> {
     Ok(b.spec)
 }
 
-fn base_params(seed: u64, s: &Sizes, stop_on: StopMeasure) -> PackParams {
+fn base_params(seed: u64, s: &Sizes) -> PackParams {
     let mut p = PackParams {
         seed,
         ..PackParams::default()
     };
     p.stop.max_iterations = s.cap;
     p.stop.window = s.window;
-    p.stop.measure = stop_on;
+    p.stop.measure = s.measure;
     p
 }
 
-fn plan(
-    s: &Sizes,
-    seed: u64,
-    studies: &[Study],
-    stop_on: StopMeasure,
-) -> anyhow::Result<Vec<RunSpec>> {
+fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>> {
     let mut runs = Vec::new();
     let wants = |st: Study| studies.is_empty() || studies.contains(&st);
     let r = s.radius;
@@ -247,7 +247,7 @@ fn plan(
             if !wants(Study::Fig7) {
                 break;
             }
-            let mut p = base_params(seed + k, s, stop_on);
+            let mut p = base_params(seed + k, s);
             p.cof = cof;
             runs.push(RunSpec {
                 study: "Fig. 7",
@@ -261,7 +261,7 @@ fn plan(
         if !wants(Study::Fig8) {
             continue;
         }
-        let mut p = base_params(seed + k, s, stop_on);
+        let mut p = base_params(seed + k, s);
         p.mode = Mode::Gravity;
         runs.push(RunSpec {
             study: "Fig. 8",
@@ -271,7 +271,7 @@ fn plan(
             params: p,
             rev_and_wall: false,
         });
-        let mut p = base_params(seed + k, s, stop_on);
+        let mut p = base_params(seed + k, s);
         p.mode = Mode::Rsa;
         p.rsa_tries = 20_000;
         let rsa_count = mono_count(r, s.fig7_l) * 2;
@@ -291,13 +291,13 @@ fn plan(
             case: format!("L/d {ld} (L = {l}), cof 0"),
             paper: "~0.64 for L/d > 20".into(),
             spec: mono_spec(r, l, mono_count(r, l), None),
-            params: base_params(seed, s, stop_on),
+            params: base_params(seed, s),
             rev_and_wall: false,
         });
     }
     for &cof in s.psd_cofs.iter().filter(|_| wants(Study::Fig9)) {
         for &sigma in &s.sigmas {
-            let mut p = base_params(seed, s, stop_on);
+            let mut p = base_params(seed, s);
             p.cof = cof;
             runs.push(RunSpec {
                 study: "Fig. 9",
@@ -318,7 +318,7 @@ fn plan(
             });
         }
         for &n in &s.weibull_n {
-            let mut p = base_params(seed, s, stop_on);
+            let mut p = base_params(seed, s);
             p.cof = cof;
             // x0 so that the volume-median diameter is the log-normal's.
             let x0 = s.psd_median_um / std::f64::consts::LN_2.powf(1.0 / n);
@@ -475,7 +475,8 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         anyhow::ensure!(w >= 1, "--window must be at least 1");
         s.window = w;
     }
-    let runs = plan(&s, a.seed, &a.studies, a.stop_on.measure())?;
+    s.measure = a.stop_on.measure();
+    let runs = plan(&s, a.seed, &a.studies)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     let md_path = a.out.join("reproduce-paper.md");
@@ -529,12 +530,13 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         } else {
             a.studies
                 .iter()
-                .map(|st| format!("{st:?}").to_lowercase())
+                .filter_map(|st| st.to_possible_value())
+                .map(|v| v.get_name().to_string())
                 .collect::<Vec<_>>()
                 .join(",")
         },
         a.seed,
-        a.stop_on.measure().name(),
+        s.measure.name(),
         s.window,
         s.cap,
         cempack::VERSION,

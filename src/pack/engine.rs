@@ -1026,6 +1026,29 @@ impl Bed {
         }
     }
 
+    /// `out[k] = f(items[k])` for every `k`, computed in parallel (at least `min_len`
+    /// items per task) on the engine's pool, or rayon's global pool without one.
+    fn par_map_into<T: Send>(
+        &self,
+        items: &[u32],
+        min_len: usize,
+        f: impl Fn(usize) -> T + Sync + Send,
+        out: &mut Vec<T>,
+    ) {
+        let mut run = || {
+            use rayon::prelude::*;
+            items
+                .par_iter()
+                .with_min_len(min_len)
+                .map(|&i| f(i as usize))
+                .collect_into_vec(out);
+        };
+        match &self.pool {
+            Some(p) => p.install(run),
+            None => run(),
+        }
+    }
+
     /// [`Bed::for_conflicts`] into a fixed array (`len > CONFLICTS_MAX`: overflow, the
     /// caller recomputes).
     fn conflicts(&self, i: usize) -> Conflicts {
@@ -1069,21 +1092,7 @@ impl Bed {
         // The earlier-ranked particles each may meet (computed in parallel: geometry of
         // the state after the free fallers moved), then the levels in rank order.
         let mut conf: Vec<Conflicts> = Vec::new();
-        {
-            let this = &*self;
-            let mut run = || {
-                use rayon::prelude::*;
-                active
-                    .par_iter()
-                    .with_min_len(256)
-                    .map(|&i| this.conflicts(i as usize))
-                    .collect_into_vec(&mut conf);
-            };
-            match &self.pool {
-                Some(p) => p.install(run),
-                None => run(),
-            }
-        }
+        self.par_map_into(&active, 256, |i| self.conflicts(i), &mut conf);
         let mut top = 0u32;
         for (k, &i) in active.iter().enumerate() {
             let i = i as usize;
@@ -1123,21 +1132,8 @@ impl Bed {
             if members.len() >= PAR_LEVEL_MIN {
                 self.diag[8] += 1;
                 self.diag[9] += members.len() as u64;
-            }
-            if members.len() >= PAR_LEVEL_MIN {
-                let this = &*self;
-                let mut run = || {
-                    use rayon::prelude::*;
-                    members
-                        .par_iter()
-                        .with_min_len((members.len() / (4 * this.workers)).max(16))
-                        .map(|&i| this.try_decide(i as usize))
-                        .collect_into_vec(&mut res);
-                };
-                match &self.pool {
-                    Some(p) => p.install(run),
-                    None => run(),
-                }
+                let min_len = (members.len() / (4 * self.workers)).max(16);
+                self.par_map_into(members, min_len, |i| self.try_decide(i), &mut res);
             } else {
                 res.clear();
                 res.resize(members.len(), None);
@@ -1552,21 +1548,7 @@ impl Bed {
             // Read-only horizons in parallel; one that needs a missing pair entry is
             // recomputed here (same result, fills the cache).
             let mut res: Vec<Option<Horizon>> = Vec::new();
-            {
-                let this = &*self;
-                let mut run = || {
-                    use rayon::prelude::*;
-                    cands
-                        .par_iter()
-                        .with_min_len(32)
-                        .map(|&i| this.horizon_ro(i as usize))
-                        .collect_into_vec(&mut res);
-                };
-                match &self.pool {
-                    Some(p) => p.install(run),
-                    None => run(),
-                }
-            }
+            self.par_map_into(&cands, 32, |i| self.horizon_ro(i), &mut res);
             for (k, r) in res.into_iter().enumerate() {
                 let i = cands[k] as usize;
                 match r {
