@@ -186,19 +186,16 @@ pub fn run_grid(
             CalibrationPoint::from_runs(c, &of)
         })
         .collect();
-    let mut options = vec![
-        format!("--mode={}", params.mode.name()),
-        format!("--ce={}", params.ce),
-        format!("--sv={}", params.sv),
-        format!("--gravity={}", params.gravity),
-        format!("--gravity-exponent={}", params.gravity_exponent),
-        format!("--vibration={}", params.vibration),
-        format!("--window={}", params.stop.window),
+    let mut options: Vec<String> = physics_options(params)
+        .into_iter()
+        .filter(|(k, v)| !(*k == "stop-on" && v == "bulk"))
+        .map(|(k, v)| format!("--{k}={v}"))
+        .collect();
+    options.insert(5, format!("--window={}", params.stop.window));
+    options.insert(
+        6,
         format!("--max-iterations={}", params.stop.max_iterations),
-    ];
-    if params.stop.measure != crate::pack::StopMeasure::Bulk {
-        options.push(format!("--stop-on={}", params.stop.measure.name()));
-    }
+    );
     options.push(format!(
         "--box={}x{}x{}",
         spec.dims[0], spec.dims[1], spec.dims[2]
@@ -228,6 +225,28 @@ const BUILTIN: &[(&str, &str)] = &[
     ("cement141", include_str!("tables/cement141.json")),
     ("cement152", include_str!("tables/cement152.json")),
 ];
+
+/// The engine settings that move the packing fraction reached at a given `cof`, as
+/// `(option, value)` in the spelling of a table's `pack_options` (`--option=value`):
+/// mode, C_E, s_v, gravity and its exponent, vibration, and which window the stop rule
+/// watches.
+///
+/// ```
+/// let o = cempack::calibrate::physics_options(&cempack::pack::PackParams::default());
+/// assert_eq!(o[0], ("mode", "contact".to_string()));
+/// assert_eq!(o.last().unwrap(), &("stop-on", "bulk".to_string()));
+/// ```
+pub fn physics_options(params: &crate::pack::PackParams) -> Vec<(&'static str, String)> {
+    vec![
+        ("mode", params.mode.name().to_string()),
+        ("ce", params.ce.to_string()),
+        ("sv", params.sv.to_string()),
+        ("gravity", params.gravity.to_string()),
+        ("gravity-exponent", params.gravity_exponent.to_string()),
+        ("vibration", params.vibration.to_string()),
+        ("stop-on", params.stop.measure.name().to_string()),
+    ]
+}
 
 /// The names of the built-in tables.
 ///
@@ -344,6 +363,47 @@ impl CalibrationTable {
                     self.digitisation
                 ),
             ));
+        }
+        Ok(())
+    }
+
+    /// Refuse a table whose runs used other engine settings ([`physics_options`]) than
+    /// `params`: its packing fractions would not be the ones these settings reach. An
+    /// option missing from `pack_options` is not checked, except `--stop-on`, which
+    /// tables leave out when it is `bulk`.
+    ///
+    /// ```
+    /// use cempack::pack::{PackParams, StopMeasure};
+    /// # let p0 = PackParams::default();
+    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), pack_options: vec![format!("--sv={}", p0.sv)], points: vec![], grains_key: None, dims: None, min_diameter: None };
+    /// let mut p = PackParams::default();
+    /// assert!(t.check_settings(&p).is_ok());
+    /// p.stop.measure = StopMeasure::Deep;
+    /// assert!(t.check_settings(&p).unwrap_err().to_string().contains("--stop-on=bulk"));
+    /// p = PackParams::default();
+    /// p.sv = 1.0;
+    /// assert!(t.check_settings(&p).unwrap_err().to_string().contains("--sv=1"));
+    /// ```
+    pub fn check_settings(&self, params: &crate::pack::PackParams) -> Result<()> {
+        for (key, run) in physics_options(params) {
+            let prefix = format!("--{key}=");
+            let table = self
+                .pack_options
+                .iter()
+                .find_map(|o| o.strip_prefix(&prefix))
+                .or((key == "stop-on").then_some("bulk"));
+            if let Some(table) = table {
+                if table != run {
+                    return Err(Error::invalid(
+                        "calibration",
+                        format!(
+                            "the table was calibrated with --{key}={table}, this run packs \
+                             with --{key}={run}: use a table calibrated with this run's \
+                             engine settings"
+                        ),
+                    ));
+                }
+            }
         }
         Ok(())
     }

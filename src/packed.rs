@@ -541,6 +541,7 @@ pub fn run(
         CofSource::Fixed(c) => (*c, None, None, false),
         CofSource::Table(t, name) => {
             t.check_current(job.digitisation.name())?;
+            t.check_settings(&m.params)?;
             (
                 t.cof_for(phi_c)?,
                 Some(name.clone()),
@@ -847,12 +848,13 @@ pub fn find_table(
     if let Some(p) = file {
         let t = read_table(p)?;
         t.check_current(job.digitisation.name())
+            .and_then(|()| t.check_settings(&m.params))
             .map_err(|e| Error::invalid("calibration", format!("{}: {e}", p.display())))?;
         return Ok(Some((t, TableOrigin::File(p.to_path_buf()))));
     }
     let key = grains_key_for(job, m.min_diameter)?;
     if let Some((name, t)) = crate::calibrate::builtin_for(&key, Some(m.min_diameter)) {
-        if t.check_current(job.digitisation.name()).is_ok() {
+        if t.check_current(job.digitisation.name()).is_ok() && t.check_settings(&m.params).is_ok() {
             return Ok(Some((t, TableOrigin::Builtin(name))));
         }
     }
@@ -860,7 +862,9 @@ pub fn find_table(
         let p = dir.join(cache_name(job, m)?);
         if p.exists() {
             let t = read_table(&p)?;
-            if t.check_current(job.digitisation.name()).is_ok() {
+            if t.check_current(job.digitisation.name()).is_ok()
+                && t.check_settings(&m.params).is_ok()
+            {
                 return Ok(Some((t, TableOrigin::Cached(p))));
             }
         }

@@ -15,7 +15,7 @@ use cempack::pack::{self, BedSpec, GrainClass, Mode, PackParams, StopMeasure};
 use cempack::psd::PsdModel;
 use clap::{Args, ValueEnum};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// How big the studies are.
@@ -78,15 +78,20 @@ pub struct ReproduceArgs {
     /// Worker threads for the independent runs [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
+    /// Reuse the runs an earlier invocation finished with the same settings and engine
+    /// (DIR/runs/<key>.json, written as each run finishes): an interrupted reproduction
+    /// goes on where it stopped.
+    #[arg(long)]
+    pub resume: bool,
     /// No progress lines on stderr.
     #[arg(long, short)]
     pub quiet: bool,
 }
 
 /// One row of the table.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 struct Row {
-    study: &'static str,
+    study: String,
     case: String,
     phi_bulk: Option<f64>,
     /// Deep-window phi (from 4 d above the floor) of an engine run.
@@ -102,7 +107,7 @@ struct Row {
 }
 
 /// What one run is.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Serialize)]
 struct RunSpec {
     study: &'static str,
     case: String,
@@ -335,15 +340,23 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
     Ok(runs)
 }
 
+/// How a run's stop column spells the iteration cap.
+const CAPPED: &str = "IterationCap";
+
 fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
     let t0 = std::time::Instant::now();
     let r = pack::run(&run.params, &run.spec, &cempack::progress::Silent)
         .with_context(|| format!("{} {}", run.study, run.case))?;
     let secs = t0.elapsed().as_secs_f64();
     let m = &r.measures;
-    let stop = format!("{:?}", r.stop_reason);
+    let stop = match r.stop_reason {
+        pack::StopReason::Settled => "Settled",
+        pack::StopReason::IterationCap => CAPPED,
+        pack::StopReason::RsaOnly => "RsaOnly",
+    }
+    .to_string();
     let mut rows = vec![Row {
-        study: run.study,
+        study: run.study.into(),
         case: format!(
             "{} ({} grains, box {}x{})",
             run.case,
@@ -374,7 +387,7 @@ fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
             .collect();
         let rev = analysis::rev::rev(&img, &sizes, region, analysis::rev::PAPER_CRITERION);
         rows.push(Row {
-            study: "Fig. 6",
+            study: "Fig. 6".into(),
             case: format!(
                 "REV of the cof-0 bed's bulk ({}x{}x{}), 8 corner cubes per size",
                 nx,
@@ -397,7 +410,7 @@ fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
         let porosity: Vec<f64> = m.profile.iter().map(|s| 1.0 - s).collect();
         let wall = analysis::profile::wall_effect(&porosity, 2, 0.02, 3, 1.0);
         rows.push(Row {
-            study: "Wall effect",
+            study: "Wall effect".into(),
             case: "thickness above the floor of the cof-0 bed (porosity > bulk + 0.02, 3-slice smoothing)".into(),
             phi_bulk: None,
             phi_deep: None,
@@ -437,15 +450,19 @@ fn fig7_over_seeds(rows: &[Row]) -> String {
         (mean, lo, hi)
     };
     let mut md = String::from(
-        "\nFig. 7 over the seeds (mean, min-max):\n\n| cof | seeds | bulk phi | deep phi | Z (Moore) | iterations |\n|---|---|---|---|---|---|\n",
+        "\nFig. 7 over the seeds (mean, min-max):\n\n| cof | seeds | at the cap | bulk phi | deep phi | Z (Moore) | iterations |\n|---|---|---|---|---|---|---|\n",
     );
     for (c, v) in &per {
         let b = stats(v, |r| r.phi_bulk);
         let d = stats(v, |r| r.phi_deep);
         let z = stats(v, |r| r.coordination);
         let it = stats(v, |r| r.iterations.map(|i| i as f64));
+        let capped = v
+            .iter()
+            .filter(|r| r.stop.as_deref() == Some(CAPPED))
+            .count();
         md.push_str(&format!(
-            "| {c} | {} | {:.4} ({:.4}-{:.4}) | {:.4} ({:.4}-{:.4}) | {:.2} | {:.0} |\n",
+            "| {c} | {} | {capped} | {:.4} ({:.4}-{:.4}) | {:.4} ({:.4}-{:.4}) | {:.2} | {:.0} |\n",
             v.len(),
             b.0,
             b.1,
@@ -458,6 +475,39 @@ fn fig7_over_seeds(rows: &[Row]) -> String {
         ));
     }
     md
+}
+
+/// The file that keeps the rows of a finished run: `runs/<16 hex digits>.json`, the
+/// digits from SHA-256 of the engine id and the whole run (study, case, bed, parameters),
+/// so that a run with other settings or by another engine never matches.
+fn run_file(out: &std::path::Path, run: &RunSpec) -> PathBuf {
+    use sha2::Digest;
+    let text = serde_json::to_string(&(cempack::calibrate::engine_id(), run)).unwrap_or_default();
+    let hash = sha2::Sha256::digest(text.as_bytes());
+    let hex: String = hash[..8].iter().map(|b| format!("{b:02x}")).collect();
+    out.join("runs").join(format!("{hex}.json"))
+}
+
+/// The rows of a run, and whether they were read from its run file.
+type RunRows = anyhow::Result<(Vec<Row>, bool)>;
+
+/// The rows of `run`: read from its run file with `resume` when it is there (and `true`),
+/// else computed and written to it.
+fn rows_of(run: &RunSpec, file: &std::path::Path, resume: bool) -> RunRows {
+    if resume && file.exists() {
+        let bytes =
+            std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
+        let rows = serde_json::from_slice(&bytes)
+            .with_context(|| format!("{}: not the rows of a run", file.display()))?;
+        return Ok((rows, true));
+    }
+    let rows = execute(run)?;
+    cempack::io::atomic::write_file(file, |w| {
+        serde_json::to_writer_pretty(&mut *w, &rows)
+            .map_err(|e| cempack::Error::invalid("reproduce-paper", e.to_string()))?;
+        Ok(())
+    })?;
+    Ok((rows, false))
 }
 
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
@@ -477,7 +527,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     }
     s.measure = a.stop_on.measure();
     let runs = plan(&s, a.seed, &a.studies)?;
-    std::fs::create_dir_all(&a.out)
+    std::fs::create_dir_all(a.out.join("runs"))
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     let md_path = a.out.join("reproduce-paper.md");
     let json_path = a.out.join("reproduce-paper.json");
@@ -490,27 +540,43 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         .context("thread pool")?;
     let started = std::time::Instant::now();
     let done = std::sync::atomic::AtomicUsize::new(0);
-    let results: Vec<anyhow::Result<Vec<Row>>> = pool.install(|| {
-        runs.par_iter()
-            .map(|r| {
-                let out = execute(r);
-                let k = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+    // The runs start in the order of their grain counts, smallest first, each on the
+    // next free thread: an interrupted reproduction has finished (and kept, for
+    // `--resume`) as many runs as it could.
+    let mut by_size: Vec<usize> = (0..runs.len()).collect();
+    by_size.sort_by_key(|&k| runs[k].spec.classes.iter().map(|c| c.count).sum::<usize>());
+    let mut results: Vec<(usize, RunRows)> = pool.install(|| {
+        by_size
+            .into_iter()
+            .par_bridge()
+            .map(|k| {
+                let r = &runs[k];
+                let out = rows_of(r, &run_file(&a.out, r), a.resume);
+                let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !a.quiet {
+                    let how = match &out {
+                        Ok((_, true)) => "loaded",
+                        _ => "done",
+                    };
                     eprintln!(
-                        "reproduce-paper: {k}/{} done ({} {}), {:.0} s",
+                        "reproduce-paper: {n}/{} {how} ({} {}), {:.0} s",
                         runs.len(),
                         r.study,
                         r.case,
                         started.elapsed().as_secs_f64()
                     );
                 }
-                out
+                (k, out)
             })
             .collect()
     });
+    results.sort_by_key(|r| r.0);
     let mut rows = Vec::new();
-    for r in results {
-        rows.extend(r?);
+    let mut loaded = 0;
+    for (_, r) in results {
+        let (r, was_loaded) = r?;
+        loaded += was_loaded as usize;
+        rows.extend(r);
     }
     let order = [
         "Fig. 7",
@@ -563,6 +629,12 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         ));
     }
     md.push_str(&fig7_over_seeds(&rows));
+    if loaded > 0 {
+        md.push_str(&format!(
+            "\n{loaded} of {} runs loaded from an earlier invocation (--resume; their seconds are theirs).\n",
+            runs.len()
+        ));
+    }
     md.push_str(&format!(
         "\nTotal {:.0} s wall. Bulk phi: 2 mean diameters above the floor to 2 below the bed top; deep: from 4 d (formats/engine.md).\n",
         started.elapsed().as_secs_f64()
@@ -585,8 +657,9 @@ mod tests {
     use super::*;
 
     fn row(cof: f64, bulk: f64, deep: f64, it: u64) -> Row {
+        let stop = if it >= 30 { CAPPED } else { "Settled" };
         Row {
-            study: "Fig. 7",
+            study: "Fig. 7".into(),
             case: String::new(),
             phi_bulk: Some(bulk),
             phi_deep: Some(deep),
@@ -595,7 +668,7 @@ mod tests {
             value: None,
             paper: String::new(),
             iterations: Some(it),
-            stop: None,
+            stop: Some(stop.into()),
             seconds: 0.0,
         }
     }
@@ -612,8 +685,8 @@ mod tests {
         assert_eq!(
             lines,
             [
-                "| 0 | 2 | 0.6100 (0.6000-0.6200) | 0.6200 (0.6100-0.6300) | 6.00 | 20 |",
-                "| 0.7 | 1 | 0.5500 (0.5500-0.5500) | 0.5400 (0.5400-0.5400) | 6.00 | 10 |",
+                "| 0 | 2 | 1 | 0.6100 (0.6000-0.6200) | 0.6200 (0.6100-0.6300) | 6.00 | 20 |",
+                "| 0.7 | 1 | 0 | 0.5500 (0.5500-0.5500) | 0.5400 (0.5400-0.5400) | 6.00 | 10 |",
             ]
         );
     }

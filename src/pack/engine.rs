@@ -249,6 +249,64 @@ fn pair_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> u64 {
 /// Euclidean distance `sqrt 3` or less, and every voxel is within `reach` of its
 /// centre: `|v| <= reach_a + reach_b + sqrt 3`. `meet` is the same with one more move
 /// of either body (`+ sqrt 3`): the parallel schedule's conflict test. Rounded up.
+/// Neighbour-list entries per batch of [`for_candidates`].
+const CANDIDATE_BATCH: usize = 32;
+
+/// How many particles ahead the sequential schedule prefetches neighbour lists.
+const PREFETCH_AHEAD: usize = 2;
+
+/// Offset of a listed body's reference voxel from `up` (the listing particle's
+/// unwrapped position), given the body's unwrapped position `q`.
+#[inline(always)]
+fn listed_offset(nb: &Nb, q: [i32; 3], up: [i32; 3]) -> [i32; 3] {
+    [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]]
+}
+
+/// Call `f(shape, d)` for every entry of a neighbour list whose centre offset `d` from
+/// `up` is within the entry's touch bound (the pairs whose masks can be non-zero), in
+/// list order; stops at the first `None`. The bound test runs over a batch of entries
+/// first, without branches, so that the table look-ups of `f` that follow do not wait
+/// on one another.
+#[inline(always)]
+fn for_candidates(
+    list: &[Nb],
+    upos: &[[i32; 3]],
+    up: [i32; 3],
+    touch: &[(i32, i64, i64)],
+    mut f: impl FnMut(usize, [i32; 3]) -> Option<()>,
+) -> Option<()> {
+    let mut batch = [(0u32, [0i32; 3]); CANDIDATE_BATCH];
+    for chunk in list.chunks(CANDIDATE_BATCH) {
+        let mut n = 0;
+        for nb in chunk {
+            let d = listed_offset(nb, upos[nb.j as usize], up);
+            let (off, bound, _) = touch[nb.shape as usize];
+            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+            let r2 =
+                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
+            batch[n] = (nb.shape, d);
+            n += (r2 <= bound) as usize;
+        }
+        for &(b, d) in &batch[..n] {
+            f(b as usize, d)?;
+        }
+    }
+    Some(())
+}
+
+/// Add a pair entry's mask to `blocked` and its areas to the blocked faces' sums.
+#[inline(always)]
+fn add_entry(blocked: &mut u32, area: &mut [u64; 6], e: &PairEntry) {
+    if e.mask != 0 {
+        *blocked |= e.mask;
+        for k in 0..6 {
+            if e.mask & FACE_BITS[k] != 0 {
+                area[k] += e.area[k] as u64;
+            }
+        }
+    }
+}
+
 fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
     let mut out = Vec::with_capacity(shapes.len() * shapes.len());
     for a in shapes {
@@ -478,6 +536,24 @@ impl Bed {
         }
         self.nbr_base[i] = list.len();
         self.nbrs[i] = list;
+    }
+
+    /// Ask the memory system for the start of particle `i`'s neighbour list, which a
+    /// later contact analysis reads (no effect on results).
+    #[inline(always)]
+    fn prefetch_list(&self, i: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let list = &self.nbrs[i];
+            let lines = (list.len() * std::mem::size_of::<Nb>()).div_ceil(64).min(4);
+            let base = list.as_ptr() as *const i8;
+            for l in 0..lines {
+                // SAFETY: a prefetch is a hint; it never faults nor reads into the
+                // program, whatever the address (here inside the list's allocation).
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(base.wrapping_add(64 * l)) };
+            }
+        }
     }
 
     /// Particle `i` leaves provable free fall.
@@ -794,35 +870,21 @@ impl Bed {
         let s = self.shape_of[i];
         let mut blocked = 0u32;
         let mut area = [0u64; 6];
-        {
-            let cache = &mut self.cache;
-            let up = self.upos[i];
-            let ns = cache.shapes.len();
-            let touch = &self.touch[s * ns..(s + 1) * ns];
-            for nb in &self.nbrs[i] {
-                let q = self.upos[nb.j as usize];
-                let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
-                let (off, bound, _) = touch[nb.shape as usize];
-                let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
-                let r2 = v[0] as i64 * v[0] as i64
-                    + v[1] as i64 * v[1] as i64
-                    + v[2] as i64 * v[2] as i64;
-                if r2 > bound {
-                    continue;
+        let ns = self.cache.shapes.len();
+        let cache = &mut self.cache;
+        for_candidates(
+            &self.nbrs[i],
+            &self.upos,
+            self.upos[i],
+            &self.touch[s * ns..(s + 1) * ns],
+            |b, d| {
+                if let Some(e) = cache.get(s, b, d) {
+                    debug_assert!(e.mask & REST_BIT == 0, "particle {i} overlaps");
+                    add_entry(&mut blocked, &mut area, &e);
                 }
-                if let Some(e) = cache.get(s, nb.shape as usize, d) {
-                    debug_assert!(e.mask & REST_BIT == 0, "particles {i} and {} overlap", nb.j);
-                    if e.mask != 0 {
-                        blocked |= e.mask;
-                        for k in 0..6 {
-                            if e.mask & FACE_BITS[k] != 0 {
-                                area[k] += e.area[k] as u64;
-                            }
-                        }
-                    }
-                }
-            }
-        }
+                Some(())
+            },
+        );
         (blocked, area)
     }
 
@@ -959,30 +1021,19 @@ impl Bed {
         let mut blocked = 0u32;
         let mut area = [0u64; 6];
         let cache = &self.cache;
-        let up = self.upos[i];
         let ns = cache.shapes.len();
-        let touch = &self.touch[s * ns..(s + 1) * ns];
-        for nb in &self.nbrs[i] {
-            let q = self.upos[nb.j as usize];
-            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
-            let (off, bound, _) = touch[nb.shape as usize];
-            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
-            let r2 =
-                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
-            if r2 > bound {
-                continue;
-            }
-            if let Some(e) = cache.peek(s, nb.shape as usize, d)? {
-                if e.mask != 0 {
-                    blocked |= e.mask;
-                    for k in 0..6 {
-                        if e.mask & FACE_BITS[k] != 0 {
-                            area[k] += e.area[k] as u64;
-                        }
-                    }
+        for_candidates(
+            &self.nbrs[i],
+            &self.upos,
+            self.upos[i],
+            &self.touch[s * ns..(s + 1) * ns],
+            |b, d| {
+                if let Some(e) = cache.peek(s, b, d)? {
+                    add_entry(&mut blocked, &mut area, &e);
                 }
-            }
-        }
+                Some(())
+            },
+        )?;
         let (chosen, quiet) = self.decide(i, blocked, area);
         Some(Decision {
             chosen,
@@ -1009,16 +1060,16 @@ impl Bed {
             if self.rank[j] >= ri || (self.falling[j] && self.fall_until[j] > t) {
                 continue;
             }
-            let q = self.upos[j];
-            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
-            let (off, _, meet) = touch[nb.shape as usize];
+            let shape = nb.shape as usize;
+            let d = listed_offset(nb, self.upos[j], up);
+            let (off, _, meet) = touch[shape];
             let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
             let r2 =
                 v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
             if r2 > meet {
                 continue;
             }
-            let sep = separation(a, &self.cache.shapes[nb.shape as usize], d);
+            let sep = separation(a, &self.cache.shapes[shape], d);
             if sep.iter().any(|&v| v > INTERACT_GAP) {
                 continue;
             }
@@ -1201,6 +1252,9 @@ impl Bed {
             n
         } {
             let i = self.order[k] as usize;
+            if let Some(&next) = self.order.get(k + PREFETCH_AHEAD) {
+                self.prefetch_list(next as usize);
+            }
             if self.fall_skipped(i) {
                 moved += 1;
                 falling += 1;
@@ -1427,8 +1481,7 @@ impl Bed {
             if self.cand[j] || (self.falling[j] && self.fall_until[j] > t) {
                 return false;
             }
-            let q = self.upos[j];
-            let d = [q[0] - up[0] + nb.sx, q[1] - up[1] + nb.sy, q[2] - up[2]];
+            let d = listed_offset(nb, self.upos[j], up);
             pair_clear(a, &shapes[nb.shape as usize], d) == 0
         })
     }

@@ -268,6 +268,38 @@ fn calibration_file_is_used_and_a_stale_or_broken_one_is_refused() {
 }
 
 #[test]
+fn a_calibration_file_made_with_other_engine_settings_is_refused() {
+    let dir = scratch("pm-settings");
+    let base = cempack::calibrate::builtin("mono-r9").unwrap();
+    for (option, replaces) in [("--stop-on=deep", None), ("--sv=2", Some("--sv="))] {
+        let mut t = base.clone();
+        t.pack_options
+            .retain(|o| replaces.is_none_or(|r| !o.starts_with(r)));
+        t.pack_options.push(option.into());
+        let file = dir.join(format!("{}.json", &option[2..4]));
+        std::fs::write(&file, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
+        let mut args = vec![
+            "--method",
+            "pack",
+            "--size",
+            "80",
+            "--solid-fraction",
+            "0.5",
+            "--calibration",
+            file.to_str().unwrap(),
+        ];
+        args.extend_from_slice(&MONO_R9);
+        let o = generate(&dir.join(&option[2..4]), &args);
+        assert!(!o.status.success(), "{option}");
+        let e = stderr(&o);
+        assert!(
+            e.contains(option) && e.contains(file.file_name().unwrap().to_str().unwrap()),
+            "{e}"
+        );
+    }
+}
+
+#[test]
 fn pack_method_is_the_same_for_any_thread_count() {
     let mut outs = Vec::new();
     for threads in ["1", "2"] {
@@ -406,6 +438,80 @@ fn a_table_cached_by_an_earlier_version_is_still_found() {
         )),
         "{text}"
     );
+}
+
+#[test]
+fn reproduce_paper_resume_reuses_finished_runs_and_redoes_missing_ones() {
+    let out = scratch("reproduce-resume");
+    let args = |resume: bool| {
+        let mut v = vec![
+            "reproduce-paper",
+            "--scale",
+            "tiny",
+            "--studies",
+            "fig8",
+            "--max-iterations",
+            "300",
+            "--window",
+            "50",
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if resume {
+            v.push("--resume");
+        }
+        v
+    };
+    let rows = || -> Vec<Value> {
+        serde_json::from_slice(&std::fs::read(out.join("reproduce-paper.json")).unwrap()).unwrap()
+    };
+    let o = cempack(&args(false));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let first = rows();
+    let files: Vec<_> = std::fs::read_dir(out.join("runs"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect();
+    assert_eq!(files.len(), 2, "one file per run: {files:?}");
+
+    let o = cempack(&args(true));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        stderr(&o).matches(" loaded (Fig. 8").count(),
+        2,
+        "{}",
+        stderr(&o)
+    );
+    assert!(String::from_utf8_lossy(&o.stdout).contains("2 of 2 runs loaded"));
+    assert_eq!(rows(), first);
+
+    std::fs::remove_file(&files[0]).unwrap();
+    let o = cempack(&args(true));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert_eq!(
+        (e.matches(" loaded (").count(), e.matches(" done (").count()),
+        (1, 1),
+        "{e}"
+    );
+    let again = rows();
+    let strip = |v: &[Value]| -> Vec<Value> {
+        v.iter()
+            .map(|r| {
+                let mut r = r.clone();
+                r["seconds"] = Value::Null;
+                r
+            })
+            .collect()
+    };
+    assert_eq!(strip(&again), strip(&first), "the redone run is the same");
+
+    // Another cap is another run: nothing is reused.
+    let mut other = args(true);
+    other[6] = "250";
+    let o = cempack(&other);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(stderr(&o).matches(" loaded (").count(), 0, "{}", stderr(&o));
 }
 
 #[test]
