@@ -186,20 +186,7 @@ pub fn run_grid(
             CalibrationPoint::from_runs(c, &of)
         })
         .collect();
-    let mut options: Vec<String> = physics_options(params)
-        .into_iter()
-        .filter(|(k, v)| !(*k == "stop-on" && v == "bulk"))
-        .map(|(k, v)| format!("--{k}={v}"))
-        .collect();
-    options.insert(5, format!("--window={}", params.stop.window));
-    options.insert(
-        6,
-        format!("--max-iterations={}", params.stop.max_iterations),
-    );
-    options.push(format!(
-        "--box={}x{}x{}",
-        spec.dims[0], spec.dims[1], spec.dims[2]
-    ));
+    let options = pack_options_of(params, spec.dims);
     Ok(CalibrationTable {
         schema_version: SCHEMA_VERSION,
         engine: engine_id(),
@@ -225,6 +212,54 @@ const BUILTIN: &[(&str, &str)] = &[
     ("cement141", include_str!("tables/cement141.json")),
     ("cement152", include_str!("tables/cement152.json")),
 ];
+
+/// The `pack_options` of a table made by [`run_grid`] with `params` on a bed of `dims`:
+/// the [`physics_options`] (`--stop-on` only when not `bulk`), the stop window and the
+/// cap, then the box, each as `--option=value`.
+///
+/// ```
+/// use cempack::packed::{CofSource, PackMethod};
+/// let t = cempack::calibrate::builtin("mono-r9").unwrap();
+/// let m = PackMethod::new(CofSource::Fixed(0.0));
+/// let mut o = cempack::calibrate::pack_options_of(&m.params, t.dims.unwrap());
+/// o.push(format!("--min-diameter={}", t.min_diameter.unwrap()));
+/// assert_eq!(o, t.pack_options);
+/// ```
+pub fn pack_options_of(params: &crate::pack::PackParams, dims: [usize; 3]) -> Vec<String> {
+    let mut options: Vec<String> = physics_options(params)
+        .into_iter()
+        .filter(|(k, v)| !(*k == "stop-on" && v == "bulk"))
+        .map(|(k, v)| format!("--{k}={v}"))
+        .collect();
+    options.insert(6, format!("--window={}", params.stop.window));
+    options.insert(
+        7,
+        format!("--max-iterations={}", params.stop.max_iterations),
+    );
+    options.push(format!("--box={}x{}x{}", dims[0], dims[1], dims[2]));
+    options
+}
+
+/// The value of option `--key` in `options`, given as `--key=value` or `--key value`.
+///
+/// ```
+/// let o: Vec<String> = ["--radius", "4", "--sv=2"].iter().map(|s| s.to_string()).collect();
+/// assert_eq!(cempack::calibrate::option_value(&o, "radius"), Some("4"));
+/// assert_eq!(cempack::calibrate::option_value(&o, "sv"), Some("2"));
+/// assert_eq!(cempack::calibrate::option_value(&o, "ce"), None);
+/// ```
+pub fn option_value<'a>(options: &'a [String], key: &str) -> Option<&'a str> {
+    let flag = format!("--{key}");
+    options.iter().enumerate().find_map(|(k, o)| {
+        if let Some(v) = o.strip_prefix(&flag).and_then(|r| r.strip_prefix('=')) {
+            Some(v)
+        } else if *o == flag {
+            options.get(k + 1).map(|v| v.as_str())
+        } else {
+            None
+        }
+    })
+}
 
 /// The engine settings that move the packing fraction reached at a given `cof`, as
 /// `(option, value)` in the spelling of a table's `pack_options` (`--option=value`):
@@ -369,8 +404,9 @@ impl CalibrationTable {
 
     /// Refuse a table whose runs used other engine settings ([`physics_options`]) than
     /// `params`: its packing fractions would not be the ones these settings reach. An
-    /// option missing from `pack_options` is not checked, except `--stop-on`, which
-    /// tables leave out when it is `bulk`.
+    /// option is read as `--option=value` or `--option value` ([`option_value`];
+    /// numbers compared as numbers); one missing from `pack_options` stands for
+    /// `cempack pack`'s default (the [`PackParams`](crate::pack::PackParams) default).
     ///
     /// ```
     /// use cempack::pack::{PackParams, StopMeasure};
@@ -383,26 +419,28 @@ impl CalibrationTable {
     /// p = PackParams::default();
     /// p.sv = 1.0;
     /// assert!(t.check_settings(&p).unwrap_err().to_string().contains("--sv=1"));
+    /// // Options as typed (`--sv 2`); `--ce=500.0` is 500.
+    /// t.pack_options = vec!["--sv".into(), "2".into(), "--ce=500.0".into()];
+    /// assert!(t.check_settings(&PackParams::default()).unwrap_err().to_string().contains("--sv=2"));
+    /// p.sv = 2.0;
+    /// assert!(t.check_settings(&p).is_ok());
     /// ```
     pub fn check_settings(&self, params: &crate::pack::PackParams) -> Result<()> {
-        for (key, run) in physics_options(params) {
-            let prefix = format!("--{key}=");
-            let table = self
-                .pack_options
-                .iter()
-                .find_map(|o| o.strip_prefix(&prefix))
-                .or((key == "stop-on").then_some("bulk"));
-            if let Some(table) = table {
-                if table != run {
-                    return Err(Error::invalid(
-                        "calibration",
-                        format!(
-                            "the table was calibrated with --{key}={table}, this run packs \
-                             with --{key}={run}: use a table calibrated with this run's \
-                             engine settings"
-                        ),
-                    ));
-                }
+        let defaults = physics_options(&crate::pack::PackParams::default());
+        for ((key, run), (_, default)) in physics_options(params).into_iter().zip(defaults) {
+            let table = option_value(&self.pack_options, key).unwrap_or(&default);
+            let same = match (table.parse::<f64>(), run.parse::<f64>()) {
+                (Ok(a), Ok(b)) => a == b,
+                _ => table == run,
+            };
+            if !same {
+                return Err(Error::invalid(
+                    "calibration",
+                    format!(
+                        "the table was calibrated with --{key}={table}, this run packs with \
+                         --{key}={run}: use a table calibrated with this run's engine settings"
+                    ),
+                ));
             }
         }
         Ok(())

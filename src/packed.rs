@@ -836,9 +836,11 @@ pub fn read_table(path: &std::path::Path) -> Result<CalibrationTable> {
         .map_err(|e| Error::parse(e.line(), "calibration", e.to_string()).in_file(path))
 }
 
-/// The table for `job`: `file` if given (it must be current), else the built-in one
-/// for its grains, else the one in `cache_dir`; `None` when there is none (the caller
-/// then calibrates with [`calibrate_for`] and [`store_table`]).
+/// The table for `job`: `file` if given (it must be current and made with `m`'s engine
+/// settings, [`CalibrationTable::check_settings`]), else the built-in one for its grains,
+/// else the one in `cache_dir` (either skipped when stale or made with other settings);
+/// `None` when there is none (the caller then calibrates with [`calibrate_for`] and
+/// [`store_table`]).
 pub fn find_table(
     job: &Job,
     m: &PackMethod,

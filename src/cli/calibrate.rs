@@ -87,6 +87,7 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
     let mut digitisation = String::new();
     let mut grains = String::new();
     let mut last_bed = serde_json::Value::Null;
+    let mut resolved = None;
     for &cof in &cofs {
         let mut runs = Vec::new();
         for k in 0..a.seeds {
@@ -102,6 +103,7 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
                 "--quiet".into(),
             ]);
             let p = ReparsePack::try_parse_from(&args)?.args;
+            resolved = Some(super::pack::params_of(&p, 1));
             if !a.pack.quiet {
                 eprintln!("calibrate: cof {cof}, seed {seed} ...");
             }
@@ -125,6 +127,15 @@ pub fn run(a: CalibrateArgs) -> anyhow::Result<()> {
             ));
         }
         points.push(CalibrationPoint::from_runs(cof, &runs));
+    }
+    // The engine settings the runs used, also those left at their defaults, so that
+    // `generate --calibration` can tell whether the table fits its runs.
+    if let Some(params) = &resolved {
+        for (key, value) in cempack::calibrate::physics_options(params) {
+            if cempack::calibrate::option_value(&options, key).is_none() {
+                options.push(format!("--{key}={value}"));
+            }
+        }
     }
     let table = CalibrationTable {
         schema_version: SCHEMA_VERSION,

@@ -191,6 +191,34 @@ fn parse_box(s: &str) -> anyhow::Result<(usize, usize, Option<usize>)> {
     }
 }
 
+/// The engine parameters of `a` (not validated), with `threads` workers.
+pub fn params_of(a: &PackArgs, threads: usize) -> PackParams {
+    let mut params = PackParams {
+        mode: match a.mode {
+            ModeArg::Contact => Mode::Contact,
+            ModeArg::Gravity => Mode::Gravity,
+            ModeArg::Rsa => Mode::Rsa,
+        },
+        cof: a.cof,
+        ce: a.ce,
+        sv: a.sv,
+        gravity: a.gravity,
+        vibration: a.vibration,
+        gravity_exponent: a.gravity_exponent,
+        seed: a.seed,
+        free_fall_skip: !a.no_skip,
+        threads,
+        ..PackParams::default()
+    };
+    params.stop.max_iterations = a.max_iterations;
+    params.stop.window = a.window;
+    params.stop.measure = a.stop_on.measure();
+    if params.mode == Mode::Rsa {
+        params.rsa_tries = 20_000;
+    }
+    params
+}
+
 pub fn run(a: PackArgs) -> anyhow::Result<()> {
     let started = Instant::now();
     if let Some(n) = a.threads {
@@ -328,29 +356,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         );
         return Ok(());
     }
-    let mut params = PackParams {
-        mode: match a.mode {
-            ModeArg::Contact => Mode::Contact,
-            ModeArg::Gravity => Mode::Gravity,
-            ModeArg::Rsa => Mode::Rsa,
-        },
-        cof: a.cof,
-        ce: a.ce,
-        sv: a.sv,
-        gravity: a.gravity,
-        vibration: a.vibration,
-        gravity_exponent: a.gravity_exponent,
-        seed: a.seed,
-        free_fall_skip: !a.no_skip,
-        threads,
-        ..PackParams::default()
-    };
-    params.stop.max_iterations = a.max_iterations;
-    params.stop.window = a.window;
-    params.stop.measure = a.stop_on.measure();
-    if params.mode == Mode::Rsa {
-        params.rsa_tries = 20_000;
-    }
+    let params = params_of(&a, threads);
     params.validate()?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;

@@ -477,37 +477,93 @@ fn fig7_over_seeds(rows: &[Row]) -> String {
     md
 }
 
+/// Revision of what a run measures and how its rows read (the bulk window, Z, the REV,
+/// the wall effect, the row text): bumped by any change of them, so that `--resume`
+/// never mixes rows of two revisions.
+const ROWS_REVISION: u32 = 1;
+
 /// The file that keeps the rows of a finished run: `runs/<16 hex digits>.json`, the
-/// digits from SHA-256 of the engine id and the whole run (study, case, bed, parameters),
-/// so that a run with other settings or by another engine never matches.
+/// digits from SHA-256 of the cempack version, [`ROWS_REVISION`], the engine id and the
+/// whole run (study, case, bed, parameters), so that a run with other settings or
+/// measures never matches.
 fn run_file(out: &std::path::Path, run: &RunSpec) -> PathBuf {
     use sha2::Digest;
-    let text = serde_json::to_string(&(cempack::calibrate::engine_id(), run)).unwrap_or_default();
+    let key = (
+        cempack::VERSION,
+        ROWS_REVISION,
+        cempack::calibrate::engine_id(),
+        run,
+    );
+    let text = serde_json::to_string(&key).unwrap_or_default();
     let hash = sha2::Sha256::digest(text.as_bytes());
     let hex: String = hash[..8].iter().map(|b| format!("{b:02x}")).collect();
     out.join("runs").join(format!("{hex}.json"))
 }
 
+/// A run file: the rows, and the bits of their numbers (`phi_bulk`, `phi_deep`, `cof`,
+/// `coordination`, `seconds`), which JSON numbers do not bring back exactly.
+#[derive(Serialize, Deserialize)]
+struct RunFile {
+    rows: Vec<Row>,
+    bits: Vec<[Option<u64>; 5]>,
+}
+
+impl RunFile {
+    fn new(rows: Vec<Row>) -> Self {
+        let bits = rows
+            .iter()
+            .map(|r| {
+                [
+                    r.phi_bulk,
+                    r.phi_deep,
+                    r.cof,
+                    r.coordination,
+                    Some(r.seconds),
+                ]
+                .map(|v| v.map(f64::to_bits))
+            })
+            .collect();
+        RunFile { rows, bits }
+    }
+
+    /// Read `file`; an error names it and says what to do.
+    fn read(file: &std::path::Path) -> anyhow::Result<Vec<Row>> {
+        let bad = || {
+            format!(
+                "{}: not a run file of this reproduction (delete it, or run without --resume)",
+                file.display()
+            )
+        };
+        let bytes = std::fs::read(file).with_context(bad)?;
+        let f: RunFile = serde_json::from_slice(&bytes).with_context(bad)?;
+        anyhow::ensure!(f.bits.len() == f.rows.len(), "{}", bad());
+        let mut rows = f.rows;
+        for (r, b) in rows.iter_mut().zip(f.bits) {
+            let v = b.map(|x| x.map(f64::from_bits));
+            (r.phi_bulk, r.phi_deep, r.cof, r.coordination) = (v[0], v[1], v[2], v[3]);
+            r.seconds = v[4].with_context(bad)?;
+        }
+        Ok(rows)
+    }
+}
+
 /// The rows of a run, and whether they were read from its run file.
 type RunRows = anyhow::Result<(Vec<Row>, bool)>;
 
-/// The rows of `run`: read from its run file with `resume` when it is there (and `true`),
-/// else computed and written to it.
-fn rows_of(run: &RunSpec, file: &std::path::Path, resume: bool) -> RunRows {
-    if resume && file.exists() {
-        let bytes =
-            std::fs::read(file).with_context(|| format!("cannot read {}", file.display()))?;
-        let rows = serde_json::from_slice(&bytes)
-            .with_context(|| format!("{}: not the rows of a run", file.display()))?;
+/// The rows of `run`: `earlier` (read from its run file by `--resume`) when given, else
+/// computed and written to `file`.
+fn rows_of(run: &RunSpec, file: &std::path::Path, earlier: Option<Vec<Row>>) -> RunRows {
+    if let Some(rows) = earlier {
         return Ok((rows, true));
     }
     let rows = execute(run)?;
+    let stored = RunFile::new(rows);
     cempack::io::atomic::write_file(file, |w| {
-        serde_json::to_writer_pretty(&mut *w, &rows)
+        serde_json::to_writer_pretty(&mut *w, &stored)
             .map_err(|e| cempack::Error::invalid("reproduce-paper", e.to_string()))?;
         Ok(())
     })?;
-    Ok((rows, false))
+    Ok((stored.rows, false))
 }
 
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
@@ -543,20 +599,35 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     // The runs start in the order of their grain counts, smallest first, each on the
     // next free thread: an interrupted reproduction has finished (and kept, for
     // `--resume`) as many runs as it could.
+    // With --resume, the runs finished before are read first (a bad file stops here,
+    // not after hours of runs).
+    let mut earlier: Vec<Option<Vec<Row>>> = Vec::with_capacity(runs.len());
+    for r in &runs {
+        let file = run_file(&a.out, r);
+        earlier.push(if a.resume && file.exists() {
+            Some(RunFile::read(&file)?)
+        } else {
+            None
+        });
+    }
     let mut by_size: Vec<usize> = (0..runs.len()).collect();
     by_size.sort_by_key(|&k| runs[k].spec.classes.iter().map(|c| c.count).sum::<usize>());
+    let jobs: Vec<(usize, Option<Vec<Row>>)> = by_size
+        .into_iter()
+        .map(|k| (k, earlier[k].take()))
+        .collect();
     let mut results: Vec<(usize, RunRows)> = pool.install(|| {
-        by_size
-            .into_iter()
+        jobs.into_iter()
             .par_bridge()
-            .map(|k| {
+            .map(|(k, before)| {
                 let r = &runs[k];
-                let out = rows_of(r, &run_file(&a.out, r), a.resume);
+                let out = rows_of(r, &run_file(&a.out, r), before);
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !a.quiet {
                     let how = match &out {
                         Ok((_, true)) => "loaded",
-                        _ => "done",
+                        Ok((_, false)) => "done",
+                        Err(_) => "failed",
                     };
                     eprintln!(
                         "reproduce-paper: {n}/{} {how} ({} {}), {:.0} s",

@@ -243,12 +243,6 @@ fn pair_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> u64 {
     axis.max(eu)
 }
 
-/// Per shape pair `(a, b)` (index `a * n + b`): `(2 (centre_b - centre_a), bound, meet)`
-/// such that two bodies whose centres are `v` apart can have a non-zero mask only if
-/// `|2 v|^2 <= bound`. A mask bit needs two voxels at Chebyshev distance 1 or less, so
-/// Euclidean distance `sqrt 3` or less, and every voxel is within `reach` of its
-/// centre: `|v| <= reach_a + reach_b + sqrt 3`. `meet` is the same with one more move
-/// of either body (`+ sqrt 3`): the parallel schedule's conflict test. Rounded up.
 /// Neighbour-list entries per batch of [`for_candidates`].
 const CANDIDATE_BATCH: usize = 32;
 
@@ -307,6 +301,12 @@ fn add_entry(blocked: &mut u32, area: &mut [u64; 6], e: &PairEntry) {
     }
 }
 
+/// Per shape pair `(a, b)` (index `a * n + b`): `(2 (centre_b - centre_a), bound, meet)`
+/// such that two bodies whose centres are `v` apart can have a non-zero mask only if
+/// `|2 v|^2 <= bound`. A mask bit needs two voxels at Chebyshev distance 1 or less, so
+/// Euclidean distance `sqrt 3` or less, and every voxel is within `reach` of its
+/// centre: `|v| <= reach_a + reach_b + sqrt 3`. `meet` is the same with one more move
+/// of either body (`+ sqrt 3`): the parallel schedule's conflict test. Rounded up.
 fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
     let mut out = Vec::with_capacity(shapes.len() * shapes.len());
     for a in shapes {
@@ -542,6 +542,8 @@ impl Bed {
     /// later contact analysis reads (no effect on results).
     #[inline(always)]
     fn prefetch_list(&self, i: usize) {
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = i;
         #[cfg(target_arch = "x86_64")]
         {
             use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};

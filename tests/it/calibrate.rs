@@ -31,6 +31,19 @@ fn calibration_table_is_monotone_and_looks_up_cof() {
         serde_json::from_slice(&std::fs::read(out.join("calibration.json")).unwrap()).unwrap();
     t.check_current("paper").unwrap();
     assert!(t.check_current("genmic").is_err());
+    // The options as typed, then the engine settings left at their defaults.
+    assert_eq!(&t.pack_options[..2], ["--radius", "4"]);
+    for o in ["--sv=3", "--ce=500", "--stop-on=bulk", "--mode=contact"] {
+        assert!(
+            t.pack_options.iter().any(|x| x == o),
+            "{o}: {:?}",
+            t.pack_options
+        );
+    }
+    let mut p = cempack::pack::PackParams::default();
+    t.check_settings(&p).unwrap();
+    p.stop.measure = cempack::pack::StopMeasure::Deep;
+    assert!(t.check_settings(&p).is_err());
     assert_eq!(t.points.len(), 3);
     // Each point is the run kept beside the table.
     for p in &t.points {

@@ -271,11 +271,15 @@ fn calibration_file_is_used_and_a_stale_or_broken_one_is_refused() {
 fn a_calibration_file_made_with_other_engine_settings_is_refused() {
     let dir = scratch("pm-settings");
     let base = cempack::calibrate::builtin("mono-r9").unwrap();
-    for (option, replaces) in [("--stop-on=deep", None), ("--sv=2", Some("--sv="))] {
+    // As `generate` writes them, and as typed to `cempack calibrate` (space form).
+    for (added, replaces, option) in [
+        (&["--stop-on=deep"][..], None, "--stop-on=deep"),
+        (&["--sv", "2"][..], Some("--sv="), "--sv=2"),
+    ] {
         let mut t = base.clone();
         t.pack_options
-            .retain(|o| replaces.is_none_or(|r| !o.starts_with(r)));
-        t.pack_options.push(option.into());
+            .retain(|o| replaces.map_or(true, |r: &str| !o.starts_with(r)));
+        t.pack_options.extend(added.iter().map(|a| a.to_string()));
         let file = dir.join(format!("{}.json", &option[2..4]));
         std::fs::write(&file, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
         let mut args = vec![
@@ -474,6 +478,7 @@ fn reproduce_paper_resume_reuses_finished_runs_and_redoes_missing_ones() {
         .collect();
     assert_eq!(files.len(), 2, "one file per run: {files:?}");
 
+    let first_bytes = std::fs::read(out.join("reproduce-paper.json")).unwrap();
     let o = cempack(&args(true));
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
@@ -484,6 +489,11 @@ fn reproduce_paper_resume_reuses_finished_runs_and_redoes_missing_ones() {
     );
     assert!(String::from_utf8_lossy(&o.stdout).contains("2 of 2 runs loaded"));
     assert_eq!(rows(), first);
+    assert_eq!(
+        std::fs::read(out.join("reproduce-paper.json")).unwrap(),
+        first_bytes,
+        "a resumed table is byte-identical"
+    );
 
     std::fs::remove_file(&files[0]).unwrap();
     let o = cempack(&args(true));
@@ -505,6 +515,17 @@ fn reproduce_paper_resume_reuses_finished_runs_and_redoes_missing_ones() {
             .collect()
     };
     assert_eq!(strip(&again), strip(&first), "the redone run is the same");
+
+    // A damaged run file stops the resume before any run, naming the file.
+    let kept = std::fs::read(&files[1]).unwrap();
+    std::fs::write(&files[1], "{\"rows\": [").unwrap();
+    let o = cempack(&args(true));
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    let name = files[1].file_name().unwrap().to_str().unwrap();
+    assert!(e.contains(name) && e.contains("without --resume"), "{e}");
+    assert!(!e.contains(" done ("), "no run started: {e}");
+    std::fs::write(&files[1], kept).unwrap();
 
     // Another cap is another run: nothing is reused.
     let mut other = args(true);
