@@ -904,12 +904,7 @@ impl Bed {
                 return;
             }
             if let Some(e) = cache.get(s, r.shape as usize, d) {
-                b2 |= e.mask;
-                for k in 0..6 {
-                    if e.mask & FACE_BITS[k] != 0 {
-                        a2[k] += e.area[k] as u64;
-                    }
-                }
+                add_entry(&mut b2, &mut a2, &e);
             }
         });
         (b2, a2)

@@ -220,13 +220,9 @@ fn a_psd_without_a_table_is_calibrated_once_and_cached() {
     }
 }
 
-#[test]
-fn calibration_file_is_used_and_a_stale_or_broken_one_is_refused() {
-    let dir = scratch("pm-file");
-    let mut t = cempack::calibrate::builtin("mono-r9").unwrap();
-    let good = dir.join("good.json");
-    std::fs::write(&good, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
-    let out = dir.join("out");
+/// `generate` options packing mono-sized r = 9 grains to solid fraction 0.5 in 80^3
+/// with the calibration table `file` (`file` is element 7).
+fn pack_with_table(file: &str) -> Vec<&str> {
     let mut args = vec![
         "--method",
         "pack",
@@ -235,9 +231,20 @@ fn calibration_file_is_used_and_a_stale_or_broken_one_is_refused() {
         "--solid-fraction",
         "0.5",
         "--calibration",
-        good.to_str().unwrap(),
+        file,
     ];
     args.extend_from_slice(&MONO_R9);
+    args
+}
+
+#[test]
+fn calibration_file_is_used_and_a_stale_or_broken_one_is_refused() {
+    let dir = scratch("pm-file");
+    let mut t = cempack::calibrate::builtin("mono-r9").unwrap();
+    let good = dir.join("good.json");
+    std::fs::write(&good, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
+    let out = dir.join("out");
+    let mut args = pack_with_table(good.to_str().unwrap());
     let o = generate(&out, &args);
     assert!(o.status.success(), "{}", stderr(&o));
     assert_eq!(
@@ -282,17 +289,7 @@ fn a_calibration_file_made_with_other_engine_settings_is_refused() {
         t.pack_options.extend(added.iter().map(|a| a.to_string()));
         let file = dir.join(format!("{}.json", &option[2..4]));
         std::fs::write(&file, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
-        let mut args = vec![
-            "--method",
-            "pack",
-            "--size",
-            "80",
-            "--solid-fraction",
-            "0.5",
-            "--calibration",
-            file.to_str().unwrap(),
-        ];
-        args.extend_from_slice(&MONO_R9);
+        let args = pack_with_table(file.to_str().unwrap());
         let o = generate(&dir.join(&option[2..4]), &args);
         assert!(!o.status.success(), "{option}");
         let e = stderr(&o);
