@@ -151,7 +151,7 @@ fn main() {
     }
     let run = t1.elapsed().as_secs_f64();
     eprintln!(
-        "diag [horizon tries, wall, falling-near, active-near, ok, sum h; parallel iterations, levels, parallel levels, particles in parallel levels]: {:?}",
+        "diag [horizon tries, wall, falling-near, active-near, ok, sum h; slab iterations, particles near a slab edge, waits for another slab, waits that found it behind]: {:?}",
         bed.diag
     );
     let r = bed.finish();

@@ -108,8 +108,8 @@ pub struct PackArgs {
     /// Master seed.
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
-    /// Worker threads of the engine's deterministic parallel schedule (formats/engine.md);
-    /// the bed is identical for any value. On a loaded 2-core machine 1 is fastest.
+    /// Worker threads of the engine (its slab schedule, formats/engine.md); the bed is
+    /// identical for any value. 2 threads on 2 idle cores: about 1.25x faster.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Iteration cap of the stop rule.

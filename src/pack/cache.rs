@@ -114,6 +114,23 @@ impl PairCache {
         }
     }
 
+    /// What [`PairCache::get`] returns, without filling the cache: the stored entry, or
+    /// one computed here (then the flag is true, and the caller stores it later with
+    /// `get`). For threads that share the cache read-only.
+    #[inline(always)]
+    pub fn lookup(&self, a: usize, b: usize, d: [i32; 3]) -> (Option<PairEntry>, bool) {
+        if let Some(e) = self.peek(a, b, d) {
+            return (e, false);
+        }
+        let (sa, sb) = (&self.shapes[a], &self.shapes[b]);
+        for k in 0..3 {
+            if d[k] < sa.lo[k] - sb.hi[k] - 2 || d[k] > sa.hi[k] - sb.lo[k] + 2 {
+                return (None, false);
+            }
+        }
+        (Some(compute_pair(sa, sb, d)), true)
+    }
+
     #[cold]
     #[inline(never)]
     fn get_slow(&mut self, a: usize, b: usize, d: [i32; 3]) -> Option<PairEntry> {

@@ -27,6 +27,11 @@ const SKIN: i32 = 2;
 /// rebuild: between two rebuilds of either member the gap of a pair shrinks by at most
 /// `3 * SKIN` (see `refresh`), so every pair within `INTERACT_GAP` is listed.
 const LIST_GAP: i32 = INTERACT_GAP + 3 * SKIN;
+/// The list gap of beds on several workers ([`Bed::sweep`]), whose lists are rebuilt
+/// only at the end of an iteration: a particle can then be `SKIN + 1` from its list's
+/// place while the list is used, and the other member of a pair move `2 SKIN + 1`
+/// since the last rebuild of either list (see `refresh`).
+const SWEEP_LIST_GAP: i32 = INTERACT_GAP + 3 * SKIN + 2;
 
 /// One entry of a neighbour list: the other particle, its shape, and the periodic
 /// shift to add to the difference of the unwrapped positions.
@@ -76,12 +81,12 @@ pub struct Bed {
     /// four times the squared centre distance of any two bodies whose masks can be
     /// non-zero (see `touch_bounds`).
     touch: Vec<(i32, i64, i64)>,
-    /// Rank of each particle in the order of the current iteration, and its level in
-    /// the parallel schedule.
+    /// Rank of each particle in the order of the current iteration.
     rank: Vec<u32>,
-    level: Vec<u32>,
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     workers: usize,
+    /// `LIST_GAP`, or `SWEEP_LIST_GAP` with more than one worker.
+    list_gap: i32,
     falling: Vec<bool>,
     fall_until: Vec<u64>,
     next_try: Vec<u64>,
@@ -105,8 +110,8 @@ pub struct Bed {
     tops: Vec<i32>,
     /// Diagnostic counters of the free-fall bookkeeping: isolation tests, failed at a
     /// wall, failed near a falling body, failed near an active body, succeeded, and the
-    /// sum of the horizons granted; of the parallel schedule: iterations, levels, levels
-    /// run in parallel, particles in those levels.
+    /// sum of the horizons granted; of the slab schedule: iterations, particles near a
+    /// slab edge, waits for another slab, and waits that found it behind.
     pub diag: [u64; 10],
 }
 
@@ -121,11 +126,12 @@ fn z_moves(mz: i32) -> u32 {
     m
 }
 
-/// Beds with fewer particles run sequentially (small in debug builds, so that the
-/// tests run the parallel schedule).
+/// Beds with fewer particles run on one worker (small in debug builds, so that the
+/// tests run several slabs).
 const PAR_MIN: usize = if cfg!(debug_assertions) { 16 } else { 256 };
-/// Levels with fewer particles are computed on the calling thread.
-const PAR_LEVEL_MIN: usize = if cfg!(debug_assertions) { 4 } else { 64 };
+/// Fewer free-fall candidates than this have their horizons computed on the calling
+/// thread.
+const PAR_HORIZONS_MIN: usize = if cfg!(debug_assertions) { 4 } else { 64 };
 
 /// A horizon computed in parallel: the horizon, the partners and the diagnostic counts.
 #[derive(Debug)]
@@ -135,26 +141,21 @@ struct Horizon {
     diag: [u64; 6],
 }
 
-/// Earlier-ranked conflicts kept inline per particle (parallel schedule).
-const CONFLICTS_MAX: usize = 15;
-
-/// The earlier-ranked particles one particle may meet (parallel schedule).
-#[derive(Debug, Clone, Copy)]
-struct Conflicts {
-    len: u32,
-    js: [u32; CONFLICTS_MAX],
+/// What one worker of [`Bed::sweep`] did: per particle (in rank order) its move
+/// (`u8::MAX`: none) and whether it was quiet; the pair entries it computed; waits for
+/// another slab, and those that found it behind.
+#[derive(Debug)]
+struct SlabWork {
+    moves: Vec<(u32, u8, bool)>,
+    entries: Vec<(u32, u32, [i32; 3])>,
+    waits: u64,
+    stalls: u64,
 }
 
-/// The computed move of one particle (parallel schedule).
-#[derive(Debug, Clone, Copy)]
-struct Decision {
-    chosen: Option<usize>,
-    quiet: bool,
-    #[cfg_attr(not(debug_assertions), allow(dead_code))]
-    blocked: u32,
-    #[cfg_attr(not(debug_assertions), allow(dead_code))]
-    area: [u64; 6],
-}
+/// The rank of the next particle a worker of the slab schedule will compute, alone on
+/// its cache line (the other workers poll it).
+#[repr(align(128))]
+struct NextRank(std::sync::atomic::AtomicU32);
 
 /// Index of the move `-z` in `MOVES`.
 const DOWN: usize = 12;
@@ -264,7 +265,7 @@ fn listed_offset(nb: &Nb, q: [i32; 3], up: [i32; 3]) -> [i32; 3] {
 #[inline(always)]
 fn for_candidates(
     list: &[Nb],
-    upos: &[[i32; 3]],
+    upos: impl Fn(usize) -> [i32; 3],
     up: [i32; 3],
     touch: &[(i32, i64, i64)],
     mut f: impl FnMut(usize, [i32; 3]) -> Option<()>,
@@ -273,7 +274,7 @@ fn for_candidates(
     for chunk in list.chunks(CANDIDATE_BATCH) {
         let mut n = 0;
         for nb in chunk {
-            let d = listed_offset(nb, upos[nb.j as usize], up);
+            let d = listed_offset(nb, upos(nb.j as usize), up);
             let (off, bound, _) = touch[nb.shape as usize];
             let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
             let r2 =
@@ -451,7 +452,6 @@ impl Bed {
         self.lonely = vec![true; n];
         self.cand = vec![false; n];
         self.rank = vec![0; n];
-        self.level = vec![0; n];
         self.order = (0..n as u32).collect();
         self.upos = self.pos.clone();
         self.anchor = self.pos.clone();
@@ -464,17 +464,22 @@ impl Bed {
     }
 
     /// Rebuild the neighbour list of particle `i` from the cell grid: every other body
-    /// (and periodic image) within `LIST_GAP` of it now, and enter `i` in the lists of
-    /// those bodies. Invariant: whenever two bodies, neither of them in provable free
-    /// fall, are within `INTERACT_GAP` of each other, each is in the other's list. Proof:
-    /// let `T` be the last rebuild of either list; every particle not falling stays
-    /// within `SKIN` of the position of its last rebuild (it is rebuilt on leaving), so
-    /// since `T` the rebuilt one moved at most `SKIN` and the other at most `2 SKIN`; the
-    /// gap of the pair at `T` was at most `INTERACT_GAP + 3 SKIN`, so `T`'s query found
-    /// it, and entries leave a list only at its own rebuild. A falling particle is not
-    /// rebuilt while it falls (nothing active comes near it) and is rebuilt when it
-    /// stops. Lists may hold stale entries (bodies that moved away); they cost a table
-    /// look-up that finds nothing. A list that grew much since its rebuild is rebuilt.
+    /// (and periodic image) within the list gap of it now, and enter `i` in the lists
+    /// of those bodies. Invariant: whenever two bodies, neither of them in provable free
+    /// fall, are within `INTERACT_GAP` of each other, each is in the other's list.
+    /// Proof, one worker: let `T` be the last rebuild of either list; every particle not
+    /// falling stays within `SKIN` of the position of its last rebuild (it is rebuilt
+    /// right after the move that takes it further), so since `T` the rebuilt one moved
+    /// at most `SKIN` and the other at most `2 SKIN`; the gap of the pair at `T` was at
+    /// most `INTERACT_GAP + 3 SKIN = LIST_GAP`, so `T`'s query found it, and entries
+    /// leave a list only at its own rebuild. Several workers ([`Bed::sweep`]): lists
+    /// are rebuilt after all moves of an iteration, so a particle is at most `SKIN + 1`
+    /// from its list's place while the list is used, and at `T` the other was within
+    /// `SKIN` of its own (every list further away is rebuilt in the same pass): the gap
+    /// shrinks by at most `(SKIN + 1) + (2 SKIN + 1)`, hence `SWEEP_LIST_GAP`. A falling
+    /// particle is not rebuilt while it falls (nothing active comes near it) and is
+    /// rebuilt when it stops. Lists may hold stale entries (bodies that moved away);
+    /// they cost a touch test. A list that grew much since its rebuild is rebuilt.
     fn refresh(&mut self, i: usize) {
         self.refresh_one(i);
         while let Some(j) = self.pending.pop() {
@@ -502,12 +507,13 @@ impl Bed {
             let a = &shapes[s];
             let ui = upos[i];
             let id = i as u32;
-            self.grid.query(p, a.ext, LIST_GAP, |r, d| {
+            let gap = self.list_gap;
+            self.grid.query(p, a.ext, gap, |r, d| {
                 if r.id == id {
                     return;
                 }
                 let sep = separation(a, &shapes[r.shape as usize], d);
-                if sep[0] <= LIST_GAP && sep[1] <= LIST_GAP && sep[2] <= LIST_GAP {
+                if sep[0] <= gap && sep[1] <= gap && sep[2] <= gap {
                     let uj = upos[r.id as usize];
                     list.push(Nb {
                         j: r.id,
@@ -634,9 +640,9 @@ impl Bed {
             pending: Vec::new(),
             touch: Vec::new(),
             rank: Vec::new(),
-            level: Vec::new(),
             pool: None,
             workers: 1,
+            list_gap: LIST_GAP,
             falling: Vec::new(),
             fall_until: Vec::new(),
             next_try: Vec::new(),
@@ -674,6 +680,9 @@ impl Bed {
                 bed.pool = Some(std::sync::Arc::new(pool));
                 bed.workers = k;
             }
+        }
+        if bed.workers > 1 {
+            bed.list_gap = SWEEP_LIST_GAP;
         }
         Ok((bed, counts))
     }
@@ -815,6 +824,22 @@ impl Bed {
     }
 
     fn apply_move(&mut self, i: usize, m: [i32; 3]) {
+        self.shift(i, m);
+        if !self.falling[i] && self.drifted(i) {
+            self.refresh(i);
+        }
+    }
+
+    /// True when particle `i` is more than `SKIN` from where its list was built.
+    #[inline]
+    fn drifted(&self, i: usize) -> bool {
+        let (u, a) = (self.upos[i], self.anchor[i]);
+        (0..3).any(|k| (u[k] - a[k]).abs() > SKIN)
+    }
+
+    /// Move particle `i` by `m`: position, cell grid, z-profile, move count (no list
+    /// rebuild).
+    fn shift(&mut self, i: usize, m: [i32; 3]) {
         let s = self.shape_of[i];
         let old = self.pos[i];
         let new = [
@@ -834,12 +859,6 @@ impl Bed {
             u[k] += m[k];
         }
         self.moves += 1;
-        if !self.falling[i] {
-            let (u, a) = (self.upos[i], self.anchor[i]);
-            if (0..3).any(|k| (u[k] - a[k]).abs() > SKIN) {
-                self.refresh(i);
-            }
-        }
     }
 
     /// Contacts, forces, friction and the move of one particle. Returns true if it moved.
@@ -874,10 +893,11 @@ impl Bed {
         let mut area = [0u64; 6];
         let ns = self.cache.shapes.len();
         let cache = &mut self.cache;
+        let upos = &self.upos;
         for_candidates(
             &self.nbrs[i],
-            &self.upos,
-            self.upos[i],
+            |j| upos[j],
+            upos[i],
             &self.touch[s * ns..(s + 1) * ns],
             |b, d| {
                 if let Some(e) = cache.get(s, b, d) {
@@ -1010,70 +1030,6 @@ impl Bed {
         (chosen, !disturbed && !wall && chosen == Some(DOWN))
     }
 
-    /// Contacts of particle `i` from its neighbour list without filling the pair cache
-    /// (`None` when an entry is missing), and its decision.
-    #[inline]
-    fn try_decide(&self, i: usize) -> Option<Decision> {
-        let s = self.shape_of[i];
-        let mut blocked = 0u32;
-        let mut area = [0u64; 6];
-        let cache = &self.cache;
-        let ns = cache.shapes.len();
-        for_candidates(
-            &self.nbrs[i],
-            &self.upos,
-            self.upos[i],
-            &self.touch[s * ns..(s + 1) * ns],
-            |b, d| {
-                if let Some(e) = cache.peek(s, b, d)? {
-                    add_entry(&mut blocked, &mut area, &e);
-                }
-                Some(())
-            },
-        )?;
-        let (chosen, quiet) = self.decide(i, blocked, area);
-        Some(Decision {
-            chosen,
-            quiet,
-            blocked,
-            area,
-        })
-    }
-
-    /// Call `f(j)` for every earlier-ranked active particle `j` that particle `i` may
-    /// meet this iteration: bodies within one move of touching (centres within `meet`,
-    /// boxes within `INTERACT_GAP`, so in each other's lists).
-    #[inline]
-    fn for_conflicts(&self, i: usize, mut f: impl FnMut(u32)) {
-        let t = self.t;
-        let s = self.shape_of[i];
-        let ns = self.cache.shapes.len();
-        let ri = self.rank[i];
-        let up = self.upos[i];
-        let touch = &self.touch[s * ns..(s + 1) * ns];
-        let a = &self.cache.shapes[s];
-        for nb in &self.nbrs[i] {
-            let j = nb.j as usize;
-            if self.rank[j] >= ri || (self.falling[j] && self.fall_until[j] > t) {
-                continue;
-            }
-            let shape = nb.shape as usize;
-            let d = listed_offset(nb, self.upos[j], up);
-            let (off, _, meet) = touch[shape];
-            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
-            let r2 =
-                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
-            if r2 > meet {
-                continue;
-            }
-            let sep = separation(a, &self.cache.shapes[shape], d);
-            if sep.iter().any(|&v| v > INTERACT_GAP) {
-                continue;
-            }
-            f(j as u32);
-        }
-    }
-
     /// `out[k] = f(items[k])` for every `k`, computed in parallel (at least `min_len`
     /// items per task) on the engine's pool, or rayon's global pool without one.
     fn par_map_into<T: Send>(
@@ -1097,126 +1053,279 @@ impl Bed {
         }
     }
 
-    /// [`Bed::for_conflicts`] into a fixed array (`len > CONFLICTS_MAX`: overflow, the
-    /// caller recomputes).
-    fn conflicts(&self, i: usize) -> Conflicts {
-        let mut c = Conflicts {
-            len: 0,
-            js: [0; CONFLICTS_MAX],
-        };
-        self.for_conflicts(i, |j| {
-            if (c.len as usize) < CONFLICTS_MAX {
-                c.js[c.len as usize] = j;
-            }
-            c.len += 1;
-        });
-        c
-    }
-
-    /// One iteration on the parallel schedule (see `formats/engine.md`): the particles
-    /// in provable free fall move first (they meet nobody this iteration); every other
-    /// particle gets a level, one more than the highest level of the earlier-ranked
-    /// particles it may meet (bodies within one move of touching); the particles of one
-    /// level are computed in parallel against the same state and their moves applied
-    /// in rank order, level after level. Each particle sees exactly the positions it
-    /// sees in the sequential order, so the bed does not depend on the thread count.
-    fn step_parallel(&mut self) -> (usize, usize) {
-        let n = self.pos.len();
-        let mut moved = 0;
-        let mut falling = 0;
-        for (k, &i) in self.order.iter().enumerate() {
-            self.rank[i as usize] = k as u32;
-        }
-        let mut active: Vec<u32> = Vec::with_capacity(n);
-        for k in 0..n {
+    /// One iteration's contact analyses and moves on one worker: each particle in rank
+    /// order is computed and moved at once (lists rebuilt right after the move).
+    /// Returns the particles moved and those of them that fell without a computation.
+    fn sequential(&mut self) -> (usize, usize) {
+        let (mut moved, mut falling) = (0, 0);
+        for k in 0..self.order.len() {
             let i = self.order[k] as usize;
+            if let Some(&next) = self.order.get(k + PREFETCH_AHEAD) {
+                self.prefetch_list(next as usize);
+            }
             if self.fall_skipped(i) {
                 moved += 1;
                 falling += 1;
-            } else {
-                active.push(i as u32);
-            }
-        }
-        // The earlier-ranked particles each may meet (computed in parallel: geometry of
-        // the state after the free fallers moved), then the levels in rank order.
-        let mut conf: Vec<Conflicts> = Vec::new();
-        self.par_map_into(&active, 256, |i| self.conflicts(i), &mut conf);
-        let mut top = 0u32;
-        for (k, &i) in active.iter().enumerate() {
-            let i = i as usize;
-            let c = &conf[k];
-            let mut l = 0u32;
-            if c.len as usize > CONFLICTS_MAX {
-                let level = &self.level;
-                self.for_conflicts(i, |j| l = l.max(level[j as usize] + 1));
-            } else {
-                for &j in &c.js[..c.len as usize] {
-                    l = l.max(self.level[j as usize] + 1);
-                }
-            }
-            self.level[i] = l;
-            top = top.max(l);
-        }
-        // Bucket by level, keeping rank order within a level.
-        let mut start = vec![0usize; top as usize + 2];
-        for &i in &active {
-            start[self.level[i as usize] as usize + 1] += 1;
-        }
-        for l in 0..=top as usize {
-            start[l + 1] += start[l];
-        }
-        let mut fill = start.clone();
-        let mut bucket = vec![0u32; active.len()];
-        for &i in &active {
-            let l = self.level[i as usize] as usize;
-            bucket[fill[l]] = i;
-            fill[l] += 1;
-        }
-        let mut res: Vec<Option<Decision>> = Vec::new();
-        self.diag[6] += 1;
-        self.diag[7] += top as u64 + 1;
-        for l in 0..=top as usize {
-            let members = &bucket[start[l]..start[l + 1]];
-            if members.len() >= PAR_LEVEL_MIN {
-                self.diag[8] += 1;
-                self.diag[9] += members.len() as u64;
-                let min_len = (members.len() / (4 * self.workers)).max(16);
-                self.par_map_into(members, min_len, |i| self.try_decide(i), &mut res);
-            } else {
-                res.clear();
-                res.resize(members.len(), None);
-            }
-            for (k, &i) in members.iter().enumerate() {
-                let i = i as usize;
-                let dec = match res[k] {
-                    Some(dec) => dec,
-                    None => {
-                        let (blocked, area) = self.contacts_of(i);
-                        let (chosen, quiet) = self.decide(i, blocked, area);
-                        Decision {
-                            chosen,
-                            quiet,
-                            blocked,
-                            area,
-                        }
-                    }
-                };
-                #[cfg(debug_assertions)]
-                {
-                    assert_eq!(
-                        (dec.blocked, dec.area),
-                        self.contacts_by_grid(i),
-                        "neighbour list of {i} incomplete"
-                    );
-                }
-                self.lonely[i] = dec.quiet;
-                if let Some(m) = dec.chosen {
-                    self.apply_move(i, MOVES[m]);
-                    moved += 1;
-                }
+            } else if self.process(i) {
+                moved += 1;
             }
         }
         (moved, falling)
+    }
+
+    /// One iteration's contact analyses and moves on several workers (see "One iteration" and "Schedule" in
+    /// `formats/engine.md`). The particles in provable free fall move first (they meet
+    /// nobody this iteration). Every other particle belongs, for this iteration, to the
+    /// worker of the x-slab its reference voxel is in (one slab with one worker); each
+    /// worker computes its particles in rank order against its own copy of the
+    /// positions, in which its particles move as they are computed. Before a particle
+    /// near a slab edge is computed, its worker waits until each earlier-ranked particle
+    /// of another slab that it may meet has moved (each worker publishes the rank of its
+    /// next particle after every particle near an edge) and reads that particle's new
+    /// position. So every particle sees exactly the positions it sees in the sequential
+    /// order, for any number of workers. The moves then go into the cell grid and the
+    /// z-profile in rank order, the pair entries the workers computed are stored, and
+    /// the lists of the particles that drifted are rebuilt (`list_bounds`).
+    /// Returns the particles moved and those of them that fell without a computation.
+    fn sweep(&mut self) -> (usize, usize) {
+        use std::sync::atomic::{AtomicI32, AtomicU32, Ordering};
+        const NOBODY: u32 = u32::MAX;
+        const STAY: u8 = u8::MAX;
+        let n = self.pos.len();
+        let k = self.workers.max(1);
+        let lx = self.dims[0];
+        let mut moved = 0;
+        let mut falling = 0;
+        for (r, &i) in self.order.iter().enumerate() {
+            self.rank[i as usize] = r as u32;
+        }
+        // Slab o is x in [edge[o], edge[o + 1]) (o = floor(x k / lx)). Two bodies that
+        // may meet this iteration have centres less than `ext_a + ext_b + INTERACT_GAP
+        // + 2` apart on x, so both are within that margin of the edge between them.
+        let edge: Vec<i32> = (0..=k)
+            .map(|o| (o * lx as usize).div_ceil(k) as i32)
+            .collect();
+        let ext_max = self.cache.shapes.iter().map(|sh| sh.ext).max().unwrap_or(0);
+        let mut owner = vec![NOBODY; n];
+        let mut near_edge = vec![false; n];
+        let mut mine: Vec<Vec<u32>> = vec![Vec::with_capacity(n / k + 1); k];
+        let mut active: Vec<u32> = Vec::with_capacity(n);
+        for r in 0..n {
+            let i = self.order[r] as usize;
+            if self.fall_skipped(i) {
+                moved += 1;
+                falling += 1;
+                continue;
+            }
+            let x = self.pos[i][0];
+            let o = ((x as i64 * k as i64) / lx as i64) as usize;
+            owner[i] = o as u32;
+            if k > 1 {
+                let margin = self.cache.shapes[self.shape_of[i]].ext + ext_max + INTERACT_GAP + 2;
+                near_edge[i] = x - edge[o] <= margin || edge[o + 1] - 1 - x <= margin;
+            }
+            mine[o].push(i as u32);
+            active.push(i as u32);
+        }
+        // Positions of the particles near an edge, published by their worker.
+        let shared: Vec<[AtomicI32; 3]> = if k > 1 {
+            self.upos.iter().map(|u| u.map(AtomicI32::new)).collect()
+        } else {
+            Vec::new()
+        };
+        let next_rank: Vec<NextRank> = mine
+            .iter()
+            .map(|m| {
+                NextRank(AtomicU32::new(
+                    m.first().map_or(NOBODY, |&i| self.rank[i as usize]),
+                ))
+            })
+            .collect();
+        let this = &*self;
+        let ns = this.cache.shapes.len();
+        let work = |w: usize| -> SlabWork {
+            let list = &mine[w];
+            let mut done = SlabWork {
+                moves: Vec::with_capacity(list.len()),
+                entries: Vec::new(),
+                waits: 0,
+                stalls: 0,
+            };
+            let mut view = this.upos.clone();
+            for (q, &i) in list.iter().enumerate() {
+                let i = i as usize;
+                if let Some(&next) = list.get(q + PREFETCH_AHEAD) {
+                    this.prefetch_list(next as usize);
+                }
+                let s = this.shape_of[i];
+                let up = this.upos[i];
+                let touch = &this.touch[s * ns..(s + 1) * ns];
+                if near_edge[i] {
+                    let ri = this.rank[i];
+                    for nb in &this.nbrs[i] {
+                        let j = nb.j as usize;
+                        let o = owner[j];
+                        if o == w as u32 || o == NOBODY || this.rank[j] > ri {
+                            continue;
+                        }
+                        // Within one move of touching (centres at the iteration start)?
+                        let d = listed_offset(nb, this.upos[j], up);
+                        let (off, _, meet) = touch[nb.shape as usize];
+                        let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+                        let r2 = v[0] as i64 * v[0] as i64
+                            + v[1] as i64 * v[1] as i64
+                            + v[2] as i64 * v[2] as i64;
+                        if r2 > meet {
+                            continue;
+                        }
+                        let rj = this.rank[j];
+                        done.waits += 1;
+                        let mut spins = 0u32;
+                        while next_rank[o as usize].0.load(Ordering::Acquire) <= rj {
+                            if spins == 0 {
+                                done.stalls += 1;
+                            }
+                            if spins < 4096 {
+                                std::hint::spin_loop();
+                                spins += 1;
+                            } else {
+                                std::thread::yield_now();
+                            }
+                        }
+                        let a = &shared[j];
+                        view[j] = [
+                            a[0].load(Ordering::Relaxed),
+                            a[1].load(Ordering::Relaxed),
+                            a[2].load(Ordering::Relaxed),
+                        ];
+                    }
+                }
+                let mut blocked = 0u32;
+                let mut area = [0u64; 6];
+                let at = &view;
+                for_candidates(
+                    &this.nbrs[i],
+                    |j| at[j],
+                    up,
+                    touch,
+                    |b, d| {
+                        let (e, computed) = this.cache.lookup(s, b, d);
+                        if computed {
+                            done.entries.push((s as u32, b as u32, d));
+                        }
+                        if let Some(e) = e {
+                            debug_assert!(e.mask & REST_BIT == 0, "particle {i} overlaps");
+                            add_entry(&mut blocked, &mut area, &e);
+                        }
+                        Some(())
+                    },
+                );
+                #[cfg(debug_assertions)]
+                {
+                    // The neighbour list finds what a scan of every particle finds
+                    // (about 20 particles an iteration, in turn).
+                    let every = n / 20 + 1;
+                    if i % every == this.t as usize % every {
+                        assert_eq!(
+                            (blocked, area),
+                            this.contacts_by_scan(i, &view),
+                            "neighbour list of {i} incomplete"
+                        );
+                    }
+                }
+                let (chosen, quiet) = this.decide(i, blocked, area);
+                if let Some(m) = chosen {
+                    let mv = MOVES[m];
+                    let np = [up[0] + mv[0], up[1] + mv[1], up[2] + mv[2]];
+                    view[i] = np;
+                    if near_edge[i] {
+                        for a in 0..3 {
+                            shared[i][a].store(np[a], Ordering::Relaxed);
+                        }
+                    }
+                }
+                done.moves
+                    .push((i as u32, chosen.map_or(STAY, |m| m as u8), quiet));
+                // Only particles near an edge are waited for: publishing after them
+                // (and at the end) is enough, and the published rank is never past an
+                // unfinished particle.
+                if near_edge[i] || q + 1 == list.len() {
+                    let next = list.get(q + 1).map_or(NOBODY, |&j| this.rank[j as usize]);
+                    next_rank[w].0.store(next, Ordering::Release);
+                }
+            }
+            done
+        };
+        let slabs: Vec<SlabWork> = if k == 1 {
+            vec![work(0)]
+        } else {
+            std::thread::scope(|scope| {
+                let work = &work;
+                let others: Vec<_> = (1..k).map(|w| scope.spawn(move || work(w))).collect();
+                let mut all = vec![work(0)];
+                all.extend(
+                    others
+                        .into_iter()
+                        .map(|h| h.join().expect("slab worker panicked")),
+                );
+                all
+            })
+        };
+        let mut choice = vec![STAY; n];
+        for slab in &slabs {
+            for &(i, c, quiet) in &slab.moves {
+                choice[i as usize] = c;
+                self.lonely[i as usize] = quiet;
+            }
+            for &(a, b, d) in &slab.entries {
+                self.cache.get(a as usize, b as usize, d);
+            }
+            self.diag[8] += slab.waits;
+            self.diag[9] += slab.stalls;
+        }
+        if k > 1 {
+            self.diag[6] += 1;
+            self.diag[7] += near_edge.iter().filter(|&&e| e).count() as u64;
+        }
+        for &i in &active {
+            let i = i as usize;
+            if choice[i] != STAY {
+                self.shift(i, MOVES[choice[i] as usize]);
+                moved += 1;
+            }
+        }
+        for &i in &active {
+            let i = i as usize;
+            if !self.falling[i] && self.drifted(i) {
+                self.refresh(i);
+            }
+        }
+        (moved, falling)
+    }
+
+    /// [`Bed::contacts_by_grid`] by a scan of every particle and its periodic images at
+    /// the positions `view` (debug checks of the sweep, whose cell grid lags).
+    #[cfg(debug_assertions)]
+    fn contacts_by_scan(&self, i: usize, view: &[[i32; 3]]) -> (u32, [u64; 6]) {
+        let s = self.shape_of[i];
+        let (lx, ly) = (self.dims[0], self.dims[1]);
+        let (mut b2, mut a2) = (0u32, [0u64; 6]);
+        for j in 0..self.pos.len() {
+            if j == i {
+                continue;
+            }
+            let dx = (view[j][0] - view[i][0]).rem_euclid(lx);
+            let dy = (view[j][1] - view[i][1]).rem_euclid(ly);
+            let dz = view[j][2] - view[i][2];
+            for x in [dx - lx, dx] {
+                for y in [dy - ly, dy] {
+                    if let (Some(e), _) = self.cache.lookup(s, self.shape_of[j], [x, y, dz]) {
+                        add_entry(&mut b2, &mut a2, &e);
+                    }
+                }
+            }
+        }
+        (b2, a2)
     }
 
     /// Run one iteration.
@@ -1238,27 +1347,11 @@ impl Bed {
         }
         let mut rng = self.noise.order_rng(self.t);
         shuffle(&mut self.order, &mut rng);
-        let mut moved = 0;
-        let mut falling = 0;
-        if self.workers > 1 && n >= PAR_MIN {
-            (moved, falling) = self.step_parallel();
-        }
-        for k in 0..if self.workers > 1 && n >= PAR_MIN {
-            0
+        let (moved, falling) = if self.workers > 1 && n >= PAR_MIN {
+            self.sweep()
         } else {
-            n
-        } {
-            let i = self.order[k] as usize;
-            if let Some(&next) = self.order.get(k + PREFETCH_AHEAD) {
-                self.prefetch_list(next as usize);
-            }
-            if self.fall_skipped(i) {
-                moved += 1;
-                falling += 1;
-            } else if self.process(i) {
-                moved += 1;
-            }
-        }
+            self.sequential()
+        };
         self.t += 1;
         self.update_horizons();
         let (phi, h, deep) = self.quick_measures();
@@ -1594,7 +1687,7 @@ impl Bed {
         }
         let mut hs = vec![0u64; n];
         let mut partners: Vec<(u32, u32, u64)> = Vec::new();
-        if self.workers > 1 && cands.len() >= PAR_LEVEL_MIN {
+        if self.workers > 1 && cands.len() >= PAR_HORIZONS_MIN {
             // Read-only horizons in parallel; one that needs a missing pair entry is
             // recomputed here (same result, fills the cache).
             let mut res: Vec<Option<Horizon>> = Vec::new();

@@ -185,10 +185,10 @@ pub struct PackParams {
     pub rsa_tries: u64,
     /// Phase id of the grains in the images and particle list.
     pub phase: PhaseId,
-    /// Worker threads of the engine: 1 (the default) = sequential, 0 = rayon's global
-    /// pool (all cores, or `RAYON_NUM_THREADS`), k = a pool of k. The bed is identical
-    /// for every value (`formats/engine.md`, "Parallel schedule"). Not part of the
-    /// recorded parameters.
+    /// Worker threads of the engine: 1 (the default) = sequential, 0 = one per thread
+    /// of rayon's global pool (all cores, or `RAYON_NUM_THREADS`), k = k workers, one
+    /// x-slab of the box each. The bed is identical for every value
+    /// (`formats/engine.md`, "Slab schedule"). Not part of the recorded parameters.
     #[serde(skip)]
     pub threads: usize,
 }
