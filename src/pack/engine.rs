@@ -247,7 +247,7 @@ fn pair_clear(a: &Shape, b: &Shape, d: [i32; 3]) -> u64 {
 /// Neighbour-list entries per batch of [`for_candidates`].
 const CANDIDATE_BATCH: usize = 32;
 
-/// How many particles ahead the sequential schedule prefetches neighbour lists.
+/// How many particles ahead a worker prefetches neighbour lists.
 const PREFETCH_AHEAD: usize = 2;
 
 /// Offset of a listed body's reference voxel from `up` (the listing particle's
@@ -307,7 +307,7 @@ fn add_entry(blocked: &mut u32, area: &mut [u64; 6], e: &PairEntry) {
 /// `|2 v|^2 <= bound`. A mask bit needs two voxels at Chebyshev distance 1 or less, so
 /// Euclidean distance `sqrt 3` or less, and every voxel is within `reach` of its
 /// centre: `|v| <= reach_a + reach_b + sqrt 3`. `meet` is the same with one more move
-/// of either body (`+ sqrt 3`): the parallel schedule's conflict test. Rounded up.
+/// of either body (`+ sqrt 3`): the slab schedule's wait test. Rounded up.
 fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
     let mut out = Vec::with_capacity(shapes.len() * shapes.len());
     for a in shapes {
