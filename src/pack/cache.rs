@@ -106,7 +106,10 @@ impl PairCache {
         }
         match &t.store {
             Store::Dense(v) => match v[idx] {
-                0 => None,
+                0 => self
+                    .overflow
+                    .get(&(slot as u32, idx as u32))
+                    .map(|e| Some(*e)),
                 1 => Some(Some(PairEntry::default())),
                 k => Some(Some(self.entries[k as usize - 2])),
             },

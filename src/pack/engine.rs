@@ -157,6 +157,18 @@ struct SlabWork {
 #[repr(align(128))]
 struct NextRank(std::sync::atomic::AtomicU32);
 
+/// Sets the flag when dropped during a panic (a slab worker that fails stops the others
+/// from waiting for it forever).
+struct PanicSignal<'a>(&'a std::sync::atomic::AtomicBool);
+
+impl Drop for PanicSignal<'_> {
+    fn drop(&mut self) {
+        if std::thread::panicking() {
+            self.0.store(true, std::sync::atomic::Ordering::Relaxed);
+        }
+    }
+}
+
 /// Index of the move `-z` in `MOVES`.
 const DOWN: usize = 12;
 /// Mask bits that can turn a grain's move away from `-z`: contacts on the x and y faces
@@ -1073,11 +1085,11 @@ impl Bed {
         (moved, falling)
     }
 
-    /// One iteration's contact analyses and moves on several workers (see "One iteration" and "Schedule" in
-    /// `formats/engine.md`). The particles in provable free fall move first (they meet
-    /// nobody this iteration). Every other particle belongs, for this iteration, to the
-    /// worker of the x-slab its reference voxel is in (one slab with one worker); each
-    /// worker computes its particles in rank order against its own copy of the
+    /// One iteration's contact analyses and moves on several workers (see "One
+    /// iteration" and "Slab schedule" in `formats/engine.md`). The particles in provable
+    /// free fall move first (they meet nobody this iteration). Every other particle
+    /// belongs, for this iteration, to the worker of the x-slab its reference voxel is
+    /// in; each worker computes its particles in rank order against its own copy of the
     /// positions, in which its particles move as they are computed. Before a particle
     /// near a slab edge is computed, its worker waits until each earlier-ranked particle
     /// of another slab that it may meet has moved (each worker publishes the rank of its
@@ -1085,10 +1097,10 @@ impl Bed {
     /// position. So every particle sees exactly the positions it sees in the sequential
     /// order, for any number of workers. The moves then go into the cell grid and the
     /// z-profile in rank order, the pair entries the workers computed are stored, and
-    /// the lists of the particles that drifted are rebuilt (`list_bounds`).
+    /// the lists of the particles that drifted are rebuilt (see `refresh`).
     /// Returns the particles moved and those of them that fell without a computation.
     fn sweep(&mut self) -> (usize, usize) {
-        use std::sync::atomic::{AtomicI32, AtomicU32, Ordering};
+        use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU32, Ordering};
         const NOBODY: u32 = u32::MAX;
         const STAY: u8 = u8::MAX;
         let n = self.pos.len();
@@ -1100,8 +1112,12 @@ impl Bed {
             self.rank[i as usize] = r as u32;
         }
         // Slab o is x in [edge[o], edge[o + 1]) (o = floor(x k / lx)). Two bodies that
-        // may meet this iteration have centres less than `ext_a + ext_b + INTERACT_GAP
-        // + 2` apart on x, so both are within that margin of the edge between them.
+        // may meet this iteration (the `meet` bound: centres within `reach_a + reach_b
+        // + 2 sqrt 3`) have reference voxels at most `ext_a + ext_b + 4` apart on x
+        // (`reach <= ext + 1/2` and the centres are at most 1/2 off the reference
+        // voxels, for either rule), so both are within `ext_a + ext_b + 3` of the edge
+        // between them: the margin below leaves 3 voxels to spare. Every particle that
+        // is waited for must be near an edge (its worker publishes only after those).
         let edge: Vec<i32> = (0..=k)
             .map(|o| (o * lx as usize).div_ceil(k) as i32)
             .collect();
@@ -1121,7 +1137,7 @@ impl Bed {
             let o = ((x as i64 * k as i64) / lx as i64) as usize;
             owner[i] = o as u32;
             if k > 1 {
-                let margin = self.cache.shapes[self.shape_of[i]].ext + ext_max + INTERACT_GAP + 2;
+                let margin = self.cache.shapes[self.shape_of[i]].ext + ext_max + 6;
                 near_edge[i] = x - edge[o] <= margin || edge[o + 1] - 1 - x <= margin;
             }
             mine[o].push(i as u32);
@@ -1141,9 +1157,12 @@ impl Bed {
                 ))
             })
             .collect();
+        let poisoned = AtomicBool::new(false);
         let this = &*self;
         let ns = this.cache.shapes.len();
         let work = |w: usize| -> SlabWork {
+            // A worker that panics says so, so that the others stop waiting for it.
+            let _guard = PanicSignal(&poisoned);
             let list = &mine[w];
             let mut done = SlabWork {
                 moves: Vec::with_capacity(list.len()),
@@ -1178,6 +1197,7 @@ impl Bed {
                         if r2 > meet {
                             continue;
                         }
+                        debug_assert!(near_edge[j], "{j}, waited for, is not near an edge");
                         let rj = this.rank[j];
                         done.waits += 1;
                         let mut spins = 0u32;
@@ -1185,6 +1205,10 @@ impl Bed {
                             if spins == 0 {
                                 done.stalls += 1;
                             }
+                            assert!(
+                                !poisoned.load(Ordering::Relaxed),
+                                "another slab worker panicked"
+                            );
                             if spins < 4096 {
                                 std::hint::spin_loop();
                                 spins += 1;
@@ -1256,21 +1280,17 @@ impl Bed {
             }
             done
         };
-        let slabs: Vec<SlabWork> = if k == 1 {
-            vec![work(0)]
-        } else {
-            std::thread::scope(|scope| {
-                let work = &work;
-                let others: Vec<_> = (1..k).map(|w| scope.spawn(move || work(w))).collect();
-                let mut all = vec![work(0)];
-                all.extend(
-                    others
-                        .into_iter()
-                        .map(|h| h.join().expect("slab worker panicked")),
-                );
-                all
-            })
-        };
+        let slabs: Vec<SlabWork> = std::thread::scope(|scope| {
+            let work = &work;
+            let others: Vec<_> = (1..k).map(|w| scope.spawn(move || work(w))).collect();
+            let mut all = vec![work(0)];
+            all.extend(
+                others
+                    .into_iter()
+                    .map(|h| h.join().expect("slab worker panicked")),
+            );
+            all
+        });
         let mut choice = vec![STAY; n];
         for slab in &slabs {
             for &(i, c, quiet) in &slab.moves {

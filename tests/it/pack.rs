@@ -135,7 +135,7 @@ fn free_fall_skip_is_exact() {
     assert_eq!(run(true), run(false));
 }
 
-/// The parallel schedule gives the sequential bed for any thread count (mono and
+/// The slab schedule gives the sequential bed for any thread count (mono and
 /// polydisperse, with friction, through the fall and the settling).
 #[test]
 fn bed_is_thread_count_independent() {
@@ -156,6 +156,25 @@ fn bed_is_thread_count_independent() {
         assert_eq!(one, run(3), "threads 3");
         assert_eq!(one, run(0), "rayon pool");
     }
+}
+
+/// In a box wide enough that most grains are far from every slab edge (so workers run
+/// ahead of each other and wait only at the edges), the slab schedule still gives the
+/// sequential bed.
+#[test]
+fn slab_schedule_in_a_wide_box_is_thread_count_independent() {
+    let s = spec([160, 40, 200], Digitisation::Paper, &[(3, 600)]);
+    let run = |threads: usize| {
+        let mut p = params(Mode::Contact, 0.3, 5);
+        p.threads = threads;
+        p.stop.max_iterations = 300;
+        let r = pack::run(&p, &s, &Silent).unwrap();
+        (r.particles, r.iterations, r.moves)
+    };
+    let one = run(1);
+    assert!(one.2 > 600 * 100, "the bed barely moved: {} moves", one.2);
+    assert_eq!(one, run(2), "threads 2");
+    assert_eq!(one, run(3), "threads 3");
 }
 
 /// Shifting the initial state across the periodic x and y boundaries shifts the
