@@ -109,7 +109,8 @@ pub struct PackArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Worker threads of the engine (its slab schedule, formats/engine.md); the bed is
-    /// identical for any value. 2 threads on 2 idle cores: about 1.25x faster.
+    /// identical for any value. On the 2-core session machine 2 threads were 0.9-1.36x
+    /// as fast as 1 (the host's load decides); batch studies run one bed per core.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Iteration cap of the stop rule.
