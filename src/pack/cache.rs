@@ -44,6 +44,15 @@ pub(crate) struct PairCache {
     pub computed: u64,
 }
 
+/// The offsets of shape `b` from shape `a` (inclusive bounds) at which the two can
+/// interact: bounding boxes at most 2 voxels apart on every axis.
+fn offset_box(sa: &Shape, sb: &Shape) -> ([i32; 3], [i32; 3]) {
+    (
+        [0, 1, 2].map(|k| sa.lo[k] - sb.hi[k] - 2),
+        [0, 1, 2].map(|k| sa.hi[k] - sb.lo[k] + 2),
+    )
+}
+
 impl std::hash::Hash for PairEntry {
     fn hash<H: std::hash::Hasher>(&self, h: &mut H) {
         self.mask.hash(h);
@@ -126,10 +135,9 @@ impl PairCache {
             return (e, false);
         }
         let (sa, sb) = (&self.shapes[a], &self.shapes[b]);
-        for k in 0..3 {
-            if d[k] < sa.lo[k] - sb.hi[k] - 2 || d[k] > sa.hi[k] - sb.lo[k] + 2 {
-                return (None, false);
-            }
+        let (lo, hi) = offset_box(sa, sb);
+        if (0..3).any(|k| d[k] < lo[k] || d[k] > hi[k]) {
+            return (None, false);
         }
         (Some(compute_pair(sa, sb, d)), true)
     }
@@ -185,13 +193,8 @@ impl PairCache {
     }
 
     fn new_table(&mut self, a: usize, b: usize) -> Table {
-        let (sa, sb) = (&self.shapes[a], &self.shapes[b]);
-        let mut lo = [0; 3];
-        let mut dims = [0; 3];
-        for k in 0..3 {
-            lo[k] = sa.lo[k] - sb.hi[k] - 2;
-            dims[k] = (sa.hi[k] - sb.lo[k] + 2) - lo[k] + 1;
-        }
+        let (lo, hi) = offset_box(&self.shapes[a], &self.shapes[b]);
+        let dims = [0, 1, 2].map(|k| hi[k] - lo[k] + 1);
         let cells = dims.iter().map(|&v| v as usize).product::<usize>();
         let store = if cells <= DENSE_MAX && self.dense_used + cells <= DENSE_BUDGET {
             self.dense_used += cells;

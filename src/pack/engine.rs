@@ -288,17 +288,22 @@ fn for_candidates(
         for nb in chunk {
             let d = listed_offset(nb, upos(nb.j as usize), up);
             let (off, bound, _) = touch[nb.shape as usize];
-            let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
-            let r2 =
-                v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64;
             batch[n] = (nb.shape, d);
-            n += (r2 <= bound) as usize;
+            n += (centre_r2(d, off) <= bound) as usize;
         }
         for &(b, d) in &batch[..n] {
             f(b as usize, d)?;
         }
     }
     Some(())
+}
+
+/// `|2 v|^2` for the centre offset `v` of a body at reference offset `d` with the
+/// doubled centre shift `off` of [`touch_bounds`] (compared with its bounds).
+#[inline(always)]
+fn centre_r2(d: [i32; 3], off: i32) -> i64 {
+    let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
+    v[0] as i64 * v[0] as i64 + v[1] as i64 * v[1] as i64 + v[2] as i64 * v[2] as i64
 }
 
 /// Add a pair entry's mask to `blocked` and its areas to the blocked faces' sums.
@@ -1104,7 +1109,8 @@ impl Bed {
         const NOBODY: u32 = u32::MAX;
         const STAY: u8 = u8::MAX;
         let n = self.pos.len();
-        let k = self.workers.max(1);
+        let k = self.workers;
+        debug_assert!(k > 1, "the sweep is the schedule of several workers");
         let lx = self.dims[0];
         let mut moved = 0;
         let mut falling = 0;
@@ -1136,19 +1142,13 @@ impl Bed {
             let x = self.pos[i][0];
             let o = ((x as i64 * k as i64) / lx as i64) as usize;
             owner[i] = o as u32;
-            if k > 1 {
-                let margin = self.cache.shapes[self.shape_of[i]].ext + ext_max + 6;
-                near_edge[i] = x - edge[o] <= margin || edge[o + 1] - 1 - x <= margin;
-            }
+            let margin = self.cache.shapes[self.shape_of[i]].ext + ext_max + 6;
+            near_edge[i] = x - edge[o] <= margin || edge[o + 1] - 1 - x <= margin;
             mine[o].push(i as u32);
             active.push(i as u32);
         }
         // Positions of the particles near an edge, published by their worker.
-        let shared: Vec<[AtomicI32; 3]> = if k > 1 {
-            self.upos.iter().map(|u| u.map(AtomicI32::new)).collect()
-        } else {
-            Vec::new()
-        };
+        let shared: Vec<[AtomicI32; 3]> = self.upos.iter().map(|u| u.map(AtomicI32::new)).collect();
         let next_rank: Vec<NextRank> = mine
             .iter()
             .map(|m| {
@@ -1190,11 +1190,7 @@ impl Bed {
                         // Within one move of touching (centres at the iteration start)?
                         let d = listed_offset(nb, this.upos[j], up);
                         let (off, _, meet) = touch[nb.shape as usize];
-                        let v = [2 * d[0] + off, 2 * d[1] + off, 2 * d[2] + off];
-                        let r2 = v[0] as i64 * v[0] as i64
-                            + v[1] as i64 * v[1] as i64
-                            + v[2] as i64 * v[2] as i64;
-                        if r2 > meet {
+                        if centre_r2(d, off) > meet {
                             continue;
                         }
                         debug_assert!(near_edge[j], "{j}, waited for, is not near an edge");
@@ -1303,10 +1299,8 @@ impl Bed {
             self.diag[8] += slab.waits;
             self.diag[9] += slab.stalls;
         }
-        if k > 1 {
-            self.diag[6] += 1;
-            self.diag[7] += near_edge.iter().filter(|&&e| e).count() as u64;
-        }
+        self.diag[6] += 1;
+        self.diag[7] += near_edge.iter().filter(|&&e| e).count() as u64;
         for &i in &active {
             let i = i as usize;
             if choice[i] != STAY {

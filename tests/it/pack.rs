@@ -4,6 +4,7 @@
 use crate::common::{cempack, scratch, stderr};
 use cempack::grain::Digitisation;
 use cempack::pack::{self, Bed, BedSpec, GrainClass, Mode, PackParams};
+use cempack::particle::Particle;
 use cempack::progress::Silent;
 
 fn spec(dims: [usize; 3], rule: Digitisation, classes: &[(u32, usize)]) -> BedSpec {
@@ -135,6 +136,21 @@ fn free_fall_skip_is_exact() {
     assert_eq!(run(true), run(false));
 }
 
+/// Particles, iterations and moves of a contact-mode bed run on `threads` workers.
+fn run_with_threads(
+    s: &BedSpec,
+    cof: f64,
+    seed: u64,
+    max_iterations: u64,
+    threads: usize,
+) -> (Vec<Particle>, u64, u64) {
+    let mut p = params(Mode::Contact, cof, seed);
+    p.threads = threads;
+    p.stop.max_iterations = max_iterations;
+    let r = pack::run(&p, s, &Silent).unwrap();
+    (r.particles, r.iterations, r.moves)
+}
+
 /// The slab schedule gives the sequential bed for any thread count (mono and
 /// polydisperse, with friction, through the fall and the settling).
 #[test]
@@ -144,13 +160,7 @@ fn bed_is_thread_count_independent() {
         (Digitisation::Genmic, vec![(9, 10), (5, 60), (3, 200)], 0.0),
     ] {
         let s = spec([40, 40, 300], rule, &classes);
-        let run = |threads: usize| {
-            let mut p = params(Mode::Contact, cof, 11);
-            p.threads = threads;
-            p.stop.max_iterations = 500;
-            let r = pack::run(&p, &s, &Silent).unwrap();
-            (r.particles, r.iterations, r.moves)
-        };
+        let run = |threads: usize| run_with_threads(&s, cof, 11, 500, threads);
         let one = run(1);
         assert_eq!(one, run(2), "threads 2");
         assert_eq!(one, run(3), "threads 3");
@@ -164,13 +174,7 @@ fn bed_is_thread_count_independent() {
 #[test]
 fn slab_schedule_in_a_wide_box_is_thread_count_independent() {
     let s = spec([160, 40, 200], Digitisation::Paper, &[(3, 600)]);
-    let run = |threads: usize| {
-        let mut p = params(Mode::Contact, 0.3, 5);
-        p.threads = threads;
-        p.stop.max_iterations = 300;
-        let r = pack::run(&p, &s, &Silent).unwrap();
-        (r.particles, r.iterations, r.moves)
-    };
+    let run = |threads: usize| run_with_threads(&s, 0.3, 5, 300, threads);
     let one = run(1);
     assert!(one.2 > 600 * 100, "the bed barely moved: {} moves", one.2);
     assert_eq!(one, run(2), "threads 2");
