@@ -11,15 +11,17 @@ use rustc_hash::FxHashMap;
 
 /// Dense tables are used for pairs whose offset box has at most this many cells.
 const DENSE_MAX: usize = 1 << 21;
-/// Total dense cells allowed over all pairs (2 bytes each: 32 MB at most).
+/// Total dense cells allowed over all pairs (4 bytes each: 64 MB at most).
 const DENSE_BUDGET: usize = 1 << 24;
 
 #[derive(Debug)]
 enum Store {
     /// Per offset: 0 = not computed, 1 = no interaction, k >= 2 = `entries[k - 2]` of
-    /// the cache (distinct entries are shared, so the table is 2 bytes per offset and
-    /// stays in cache).
-    Dense(Vec<u16>),
+    /// the cache (distinct entries are shared, so the table is 4 bytes per offset).
+    /// A 2-byte index would be smaller, but a wide PSD has far more than 65 534
+    /// distinct entries (a Fig. 9 bed 744 512 after 1 500 iterations), and those
+    /// beyond were kept in a hash map whose look-ups cost 10 % of such runs.
+    Dense(Vec<u32>),
     Sparse(FxHashMap<u32, PairEntry>),
 }
 
@@ -37,8 +39,7 @@ pub(crate) struct PairCache {
     pub shapes: Vec<Shape>,
     tables: Vec<Option<Table>>,
     entries: Vec<PairEntry>,
-    index: FxHashMap<PairEntry, u16>,
-    overflow: FxHashMap<(u32, u32), PairEntry>,
+    index: FxHashMap<PairEntry, u32>,
     dense_used: usize,
     /// Entries computed so far (for the design note's figures).
     pub computed: u64,
@@ -68,7 +69,6 @@ impl PairCache {
             tables: (0..n * n).map(|_| None).collect(),
             entries: Vec::new(),
             index: FxHashMap::default(),
-            overflow: FxHashMap::default(),
             dense_used: 0,
             computed: 0,
         }
@@ -115,10 +115,7 @@ impl PairCache {
         }
         match &t.store {
             Store::Dense(v) => match v[idx] {
-                0 => self
-                    .overflow
-                    .get(&(slot as u32, idx as u32))
-                    .map(|e| Some(*e)),
+                0 => None,
                 1 => Some(Some(PairEntry::default())),
                 k => Some(Some(self.entries[k as usize - 2])),
             },
@@ -161,22 +158,17 @@ impl PairCache {
         }
         match &mut t.store {
             Store::Dense(v) => {
-                if let Some(e) = self.overflow.get(&(slot as u32, idx as u32)) {
-                    return Some(*e);
-                }
                 let e = compute_pair(&self.shapes[a], &self.shapes[b], d);
                 self.computed += 1;
                 if e == PairEntry::default() {
                     v[idx] = 1;
                 } else if let Some(&k) = self.index.get(&e) {
                     v[idx] = k;
-                } else if self.entries.len() < (u16::MAX - 2) as usize {
-                    let k = self.entries.len() as u16 + 2;
+                } else {
+                    let k = u32::try_from(self.entries.len() + 2).expect("fewer than 2^32 entries");
                     self.entries.push(e);
                     self.index.insert(e, k);
                     v[idx] = k;
-                } else {
-                    self.overflow.insert((slot as u32, idx as u32), e);
                 }
                 Some(e)
             }
@@ -198,7 +190,7 @@ impl PairCache {
         let cells = dims.iter().map(|&v| v as usize).product::<usize>();
         let store = if cells <= DENSE_MAX && self.dense_used + cells <= DENSE_BUDGET {
             self.dense_used += cells;
-            Store::Dense(vec![0u16; cells])
+            Store::Dense(vec![0u32; cells])
         } else {
             Store::Sparse(FxHashMap::default())
         };

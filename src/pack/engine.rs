@@ -2,7 +2,7 @@
 //! [`crate::pack`] and `formats/engine.md`.
 
 use super::cache::PairCache;
-use super::grid::Grid;
+use super::grid::{Grid, Lists};
 use super::measure::{self, Measures};
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
 use super::shape::{separation, shift_bit, PairEntry, Shape, FACE_BITS, REST_BIT};
@@ -20,6 +20,16 @@ const INTERACT_GAP: i32 = 2;
 const RETRY: u64 = 8;
 /// Widest isolation search (gap between bounding boxes).
 const ISO_GAP_MAX: i32 = 40;
+/// The narrow isolation search tried first (see `Bed::horizon_gaps`).
+const HORIZON_GAP_NARROW: i32 = 8;
+
+/// The longest horizon a search of gap `gap` can certify: a body beyond it is at a
+/// separation of `gap + 1` or more on some axis, clear for `(gap + 1 - 3) / 2 + 1`
+/// iterations or more (`clear_for`).
+#[inline]
+fn horizon_cap(gap: i32) -> u64 {
+    ((gap + 1 - 3) / 2 + 1) as u64
+}
 /// Neighbour lists: a particle's list is rebuilt when it has moved more than this many
 /// voxels (Chebyshev) from where the list was built.
 const SKIN: i32 = 2;
@@ -41,6 +51,17 @@ struct Nb {
     shape: u32,
     sx: i32,
     sy: i32,
+}
+
+impl Nb {
+    /// The four fields as one number: equal keys, equal entries.
+    #[inline(always)]
+    fn key(&self) -> u128 {
+        (self.j as u128)
+            | (self.shape as u128) << 32
+            | (self.sx as u32 as u128) << 64
+            | (self.sy as u32 as u128) << 96
+    }
 }
 
 /// What one iteration did.
@@ -413,7 +434,7 @@ impl Bed {
                 ));
             }
             nb.clear();
-            bed.gather(s, p, 0, &mut nb, None);
+            bed.gather(Lists::All, s, p, 0, &mut nb, None);
             for &(j, d) in &nb {
                 if bed
                     .cache
@@ -550,7 +571,10 @@ impl Bed {
                 sy: -nb.sy,
             };
             let other = &mut self.nbrs[j];
-            if !other.contains(&back) {
+            // One 128-bit comparison per entry (the derived `==` compares field by
+            // field with a branch each; long lists of large grains make this scan hot).
+            let key = back.key();
+            if !other.iter().any(|e| e.key() == key) {
                 other.push(back);
                 if other.len() > 2 * self.nbr_base[j] + 32 {
                     self.pending.push(j as u32);
@@ -584,6 +608,8 @@ impl Bed {
     /// Particle `i` leaves provable free fall.
     fn stop_falling(&mut self, i: usize) {
         self.falling[i] = false;
+        self.grid
+            .set_falling(i as u32, self.shape_of[i], self.pos[i], false);
         self.refresh(i);
     }
 
@@ -720,7 +746,7 @@ impl Bed {
                         rng.random_range(zlo..=zhi),
                     ];
                     nb.clear();
-                    self.gather(s, p, 0, &mut nb, None);
+                    self.gather(Lists::All, s, p, 0, &mut nb, None);
                     let free = nb.iter().all(|&(j, d)| {
                         self.cache
                             .get(s, self.shape_of[j as usize], d)
@@ -800,6 +826,7 @@ impl Bed {
     /// of `j`'s reference voxel from `p`.
     fn gather(
         &self,
+        lists: Lists,
         s: usize,
         p: [i32; 3],
         gap: i32,
@@ -808,7 +835,7 @@ impl Bed {
     ) {
         let shapes = &self.cache.shapes;
         let a = &shapes[s];
-        self.grid.query(p, a.ext, gap, |r, d| {
+        self.grid.query_in(lists, p, a.ext, gap, |r, d| {
             if Some(r.id) == skip && d == [0, 0, 0] {
                 return;
             }
@@ -817,6 +844,26 @@ impl Bed {
                 out.push((r.id, d));
             }
         });
+    }
+
+    /// The bodies that can bound the horizon of candidate `i` (shape `s`, at `p`): the
+    /// active ones (and the other candidates) within `gap`, and the falling
+    /// ones within `INTERACT_GAP`, the only falling bodies whose masks with `i` can be
+    /// non-zero (a falling body with a separation of 3 or more on some axis is a
+    /// compatible co-faller, `static_clear`). During `update_horizons` the candidates
+    /// are in the grid's active lists and every falling body in its falling lists falls
+    /// on.
+    fn gather_for_horizon(
+        &self,
+        s: usize,
+        p: [i32; 3],
+        i: usize,
+        gap: i32,
+        out: &mut Vec<(u32, [i32; 3])>,
+    ) {
+        let id = Some(i as u32);
+        self.gather(Lists::Active, s, p, gap, out, id);
+        self.gather(Lists::Falling, s, p, INTERACT_GAP, out, id);
     }
 
     /// The exact free-fall skip of both schedules: a grain certified to fall this
@@ -1526,42 +1573,50 @@ impl Bed {
             out.diag[1] += 1;
             return Some(out);
         }
-        let mut h = (zb - 1) as u64;
-        h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
         if self.listed_blocker(i) {
             out.diag[3] += 1;
             return Some(out);
         }
         let mut nb = Vec::new();
-        self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
-        for &(j, d) in &nb {
-            let j = j as usize;
-            let sj = self.shape_of[j];
-            if self.falling[j] && self.fall_until[j] > t {
-                if !self.cofall_ok_ro(s, sj, d)? {
-                    out.diag[2] += 1;
-                    h = 0;
-                    break;
-                }
-            } else {
-                let shapes = &self.cache.shapes;
-                let c = pair_clear(&shapes[s], &shapes[sj], d);
-                if c < h && j != i && self.cand[j] && self.cofall_ok_ro(s, sj, d)? {
-                    out.partners.push((j as u32, i as u32, c));
-                } else {
-                    h = h.min(c);
-                    if h == 0 {
-                        out.diag[3] += 1;
+        for gap in self.horizon_gaps() {
+            let cap = horizon_cap(gap);
+            let mut h = ((zb - 1) as u64).min(cap);
+            let mut why = 4;
+            out.partners.clear();
+            nb.clear();
+            self.gather_for_horizon(s, p, i, gap, &mut nb);
+            for &(j, d) in &nb {
+                let j = j as usize;
+                let sj = self.shape_of[j];
+                if self.falling[j] && self.fall_until[j] > t {
+                    if !self.cofall_ok_ro(s, sj, d)? {
+                        why = 2;
+                        h = 0;
                         break;
+                    }
+                } else {
+                    let shapes = &self.cache.shapes;
+                    let c = pair_clear(&shapes[s], &shapes[sj], d);
+                    if c < h && j != i && self.cand[j] && self.cofall_ok_ro(s, sj, d)? {
+                        out.partners.push((j as u32, i as u32, c));
+                    } else {
+                        h = h.min(c);
+                        if h == 0 {
+                            why = 3;
+                            break;
+                        }
                     }
                 }
             }
+            if h < cap || gap == self.iso_gap {
+                out.diag[why] += 1;
+                if h >= 1 {
+                    out.diag[5] += h;
+                }
+                out.h = h;
+                break;
+            }
         }
-        if h >= 1 {
-            out.diag[4] += 1;
-            out.diag[5] += h;
-        }
-        out.h = h;
         Some(out)
     }
 
@@ -1605,44 +1660,64 @@ impl Bed {
             self.diag[1] += 1;
             return 0;
         }
-        let mut h = (zb - 1) as u64;
-        h = h.min(((self.iso_gap + 1 - 3) / 2 + 1) as u64);
         if self.listed_blocker(i) {
             self.diag[3] += 1;
             return 0;
         }
         let mut nb = std::mem::take(&mut self.scratch);
-        nb.clear();
-        self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
-        for &(j, d) in &nb {
-            let j = j as usize;
-            let sj = self.shape_of[j];
-            if self.falling[j] && self.fall_until[j] > t {
-                if !self.cofall_ok(s, sj, d) {
-                    self.diag[2] += 1;
-                    h = 0;
-                    break;
-                }
-            } else {
-                let shapes = &self.cache.shapes;
-                let c = pair_clear(&shapes[s], &shapes[sj], d);
-                if c < h && j != i && self.cand[j] && self.cofall_ok(s, sj, d) {
-                    partners.push((j as u32, i as u32, c));
-                } else {
-                    h = h.min(c);
-                    if h == 0 {
-                        self.diag[3] += 1;
+        let start = partners.len();
+        let mut h = 0;
+        for gap in self.horizon_gaps() {
+            let cap = horizon_cap(gap);
+            h = ((zb - 1) as u64).min(cap);
+            let mut why = 4;
+            partners.truncate(start);
+            nb.clear();
+            self.gather_for_horizon(s, p, i, gap, &mut nb);
+            for &(j, d) in &nb {
+                let j = j as usize;
+                let sj = self.shape_of[j];
+                if self.falling[j] && self.fall_until[j] > t {
+                    if !self.cofall_ok(s, sj, d) {
+                        why = 2;
+                        h = 0;
                         break;
+                    }
+                } else {
+                    let shapes = &self.cache.shapes;
+                    let c = pair_clear(&shapes[s], &shapes[sj], d);
+                    if c < h && j != i && self.cand[j] && self.cofall_ok(s, sj, d) {
+                        partners.push((j as u32, i as u32, c));
+                    } else {
+                        h = h.min(c);
+                        if h == 0 {
+                            why = 3;
+                            break;
+                        }
                     }
                 }
             }
+            if h < cap || gap == self.iso_gap {
+                self.diag[why] += 1;
+                if h >= 1 {
+                    self.diag[5] += h;
+                }
+                break;
+            }
         }
         self.scratch = nb;
-        if h >= 1 {
-            self.diag[4] += 1;
-            self.diag[5] += h;
-        }
         h
+    }
+
+    /// The search gaps of a horizon, narrow first: when the narrow search finds a
+    /// horizon below its cap, every body beyond it is clear for longer (and is no
+    /// partner that matters), so the wide search would find the same horizon and the
+    /// same partners below it. In a settled bed most candidates (grains dropping
+    /// through the pores) end at the narrow search.
+    #[inline]
+    fn horizon_gaps(&self) -> impl Iterator<Item = i32> {
+        let narrow = HORIZON_GAP_NARROW.min(self.iso_gap);
+        std::iter::once(narrow).chain((narrow < self.iso_gap).then_some(self.iso_gap))
     }
 
     /// Particle `i` just stopped falling: bound the horizons of the falling bodies near
@@ -1652,7 +1727,7 @@ impl Bed {
         let p = self.pos[i];
         let t = self.t;
         let mut nb = Vec::new();
-        self.gather(s, p, self.iso_gap, &mut nb, Some(i as u32));
+        self.gather(Lists::Falling, s, p, self.iso_gap, &mut nb, Some(i as u32));
         for &(j, d) in &nb {
             let j = j as usize;
             if !(self.falling[j] && self.fall_until[j] > t) {
@@ -1697,6 +1772,9 @@ impl Bed {
             if c {
                 cands.push(i as u32);
                 self.cand[i] = true;
+                // Undecided: in the active lists while the horizons are computed.
+                self.grid
+                    .set_falling(i as u32, self.shape_of[i], self.pos[i], false);
             }
         }
         let mut hs = vec![0u64; n];
@@ -1756,6 +1834,8 @@ impl Bed {
             if h >= 1 {
                 self.falling[i] = true;
                 self.fall_until[i] = t + h;
+                self.grid
+                    .set_falling(i as u32, self.shape_of[i], self.pos[i], true);
             } else if self.falling[i] {
                 self.stop_falling(i);
                 self.next_try[i] = t + RETRY;
@@ -1864,7 +1944,7 @@ impl Bed {
             let s = self.shape_of[i];
             let p = self.pos[i];
             nb.clear();
-            self.gather(s, p, INTERACT_GAP, &mut nb, Some(i as u32));
+            self.gather(Lists::All, s, p, INTERACT_GAP, &mut nb, Some(i as u32));
             for &(j, d) in &nb {
                 if let Some(e) = self.cache.get(s, self.shape_of[j as usize], d) {
                     if e.mask != 0 {

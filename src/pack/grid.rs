@@ -10,6 +10,13 @@
 //! the small level's cells. Periodic axes are handled by scanning each periodic image
 //! of the query range separately, so a neighbour met through two images (a large grain
 //! in a narrow box) is reported twice, with the two offsets.
+//!
+//! Every cell keeps two lists: the particles marked *falling* (in provable free fall,
+//! see `formats/engine.md`) and the others. A query reads both, or only one of them:
+//! the free-fall horizons ask for the active bodies within a wide gap and for the
+//! falling ones only within a narrow one, so a query in the falling RSA cloud does not
+//! visit the thousands of falling grains around it. One bit per cell and list says
+//! whether the list is empty; a query skips empty cells 64 at a time.
 
 /// A particle as stored in its cell: reference voxel, id and shape.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -25,7 +32,57 @@ struct Level {
     emax: i32,
     side: i32,
     n: [i32; 3],
-    cells: Vec<Vec<Rec>>,
+    /// Per cell: the active particles and the falling ones.
+    cells: Vec<[Vec<Rec>; 2]>,
+    /// Per list (active, falling): one bit per cell, set when the cell's list is not
+    /// empty, so that a query skips empty cells a word of 64 at a time (cells are
+    /// numbered with z fastest: a column's cells are consecutive bits).
+    occupied: [Vec<u64>; 2],
+}
+
+impl Level {
+    #[inline]
+    fn push(&mut self, c: usize, w: usize, r: Rec) {
+        self.cells[c][w].push(r);
+        self.occupied[w][c / 64] |= 1 << (c % 64);
+    }
+
+    /// Remove and return the record of particle `id` from list `w` of cell `c`.
+    #[inline]
+    fn take(&mut self, c: usize, w: usize, id: u32) -> Rec {
+        let v = &mut self.cells[c][w];
+        let k = v
+            .iter()
+            .position(|r| r.id == id)
+            .expect("particle in its cell");
+        let r = v.swap_remove(k);
+        if v.is_empty() {
+            self.occupied[w][c / 64] &= !(1 << (c % 64));
+        }
+        r
+    }
+}
+
+/// Which of a cell's lists a query reads.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Lists {
+    /// Every particle.
+    All,
+    /// The particles not marked falling.
+    Active,
+    /// The particles marked falling.
+    Falling,
+}
+
+impl Lists {
+    #[inline]
+    fn range(self) -> std::ops::Range<usize> {
+        match self {
+            Lists::All => 0..2,
+            Lists::Active => 0..1,
+            Lists::Falling => 1..2,
+        }
+    }
 }
 
 /// The grid.
@@ -35,6 +92,8 @@ pub(crate) struct Grid {
     levels: Vec<Level>,
     /// Level of each shape.
     level_of: Vec<usize>,
+    /// Per particle id: 1 when it is in its cell's falling list.
+    list_of: Vec<u8>,
 }
 
 fn level_key(ext: i32) -> u32 {
@@ -63,12 +122,15 @@ impl Grid {
                 (dims[1] + side - 1) / side,
                 (dims[2] + side - 1) / side,
             ];
-            let cells = vec![Vec::new(); (n[0] * n[1] * n[2]) as usize];
+            let ncells = (n[0] * n[1] * n[2]) as usize;
+            let cells = vec![[Vec::new(), Vec::new()]; ncells];
+            let words = ncells.div_ceil(64);
             levels.push(Level {
                 emax,
                 side,
                 n,
                 cells,
+                occupied: [vec![0; words], vec![0; words]],
             });
         }
         for k in &mut keys {
@@ -78,6 +140,7 @@ impl Grid {
             dims,
             levels,
             level_of: keys.into_iter().map(|k| k as usize).collect(),
+            list_of: Vec::new(),
         }
     }
 
@@ -87,34 +150,59 @@ impl Grid {
         ((c[0] * l.n[1] + c[1]) * l.n[2] + c[2]) as usize
     }
 
+    /// Insert particle `id` (not falling) at reference voxel `p`.
     pub fn insert(&mut self, id: u32, shape: usize, p: [i32; 3]) {
+        if self.list_of.len() <= id as usize {
+            self.list_of.resize(id as usize + 1, 0);
+        }
+        self.list_of[id as usize] = 0;
         let l = &mut self.levels[self.level_of[shape]];
         let c = Self::cell_of(l, p);
-        l.cells[c].push(Rec {
-            p,
-            id,
-            shape: shape as u32,
-        });
+        l.push(
+            c,
+            0,
+            Rec {
+                p,
+                id,
+                shape: shape as u32,
+            },
+        );
     }
 
     /// Move particle `id` from `old` to `new` (reference voxels inside the box).
     #[inline]
     pub fn update(&mut self, id: u32, shape: usize, old: [i32; 3], new: [i32; 3]) {
+        let w = self.list_of[id as usize] as usize;
         let l = &mut self.levels[self.level_of[shape]];
         let a = Self::cell_of(l, old);
         let b = Self::cell_of(l, new);
-        let v = &mut l.cells[a];
-        let k = v
-            .iter()
-            .position(|r| r.id == id)
-            .expect("particle in its cell");
         if a == b {
+            let v = &mut l.cells[a][w];
+            let k = v
+                .iter()
+                .position(|r| r.id == id)
+                .expect("particle in its cell");
             v[k].p = new;
         } else {
-            let mut r = v.swap_remove(k);
+            let mut r = l.take(a, w, id);
             r.p = new;
-            l.cells[b].push(r);
+            l.push(b, w, r);
         }
+    }
+
+    /// Put particle `id` (at reference voxel `p`) in its cell's falling list or back in
+    /// the active one.
+    pub fn set_falling(&mut self, id: u32, shape: usize, p: [i32; 3], falling: bool) {
+        let w = self.list_of[id as usize] as usize;
+        let to = falling as usize;
+        if w == to {
+            return;
+        }
+        self.list_of[id as usize] = to as u8;
+        let l = &mut self.levels[self.level_of[shape]];
+        let c = Self::cell_of(l, p);
+        let r = l.take(c, w, id);
+        l.push(c, to, r);
     }
 
     /// Call `f(rec, d)` for every particle in the cells that can hold a reference voxel
@@ -122,7 +210,20 @@ impl Grid {
     /// (periodic image's) reference voxel from `p`. Candidates farther away may be
     /// reported too; the caller filters.
     #[inline]
-    pub fn query(&self, p: [i32; 3], ext: i32, gap: i32, mut f: impl FnMut(&Rec, [i32; 3])) {
+    pub fn query(&self, p: [i32; 3], ext: i32, gap: i32, f: impl FnMut(&Rec, [i32; 3])) {
+        self.query_in(Lists::All, p, ext, gap, f)
+    }
+
+    /// [`Grid::query`] over the given lists of every cell.
+    #[inline]
+    pub fn query_in(
+        &self,
+        lists: Lists,
+        p: [i32; 3],
+        ext: i32,
+        gap: i32,
+        mut f: impl FnMut(&Rec, [i32; 3]),
+    ) {
         for l in &self.levels {
             let r = ext + l.emax + gap;
             // z: walls, clamp.
@@ -137,9 +238,33 @@ impl Grid {
                     for cx in cx0..=cx1 {
                         for cy in cy0..=cy1 {
                             let base = ((cx * l.n[1] + cy) * l.n[2]) as usize;
-                            for cz in z0..=z1 {
-                                for r in &l.cells[base + cz as usize] {
-                                    f(r, [r.p[0] + sx - p[0], r.p[1] + sy - p[1], r.p[2] - p[2]]);
+                            // The column's cells z0..=z1 are bits lo..=hi.
+                            let (lo, hi) = (base + z0 as usize, base + z1 as usize);
+                            for word in lo / 64..=hi / 64 {
+                                let mut bits =
+                                    lists.range().fold(0u64, |b, w| b | l.occupied[w][word]);
+                                if word == lo / 64 {
+                                    bits &= u64::MAX << (lo % 64);
+                                }
+                                if word == hi / 64 {
+                                    bits &= u64::MAX >> (63 - hi % 64);
+                                }
+                                while bits != 0 {
+                                    let c = word * 64 + bits.trailing_zeros() as usize;
+                                    bits &= bits - 1;
+                                    let cell = &l.cells[c];
+                                    for w in lists.range() {
+                                        for r in &cell[w] {
+                                            f(
+                                                r,
+                                                [
+                                                    r.p[0] + sx - p[0],
+                                                    r.p[1] + sy - p[1],
+                                                    r.p[2] - p[2],
+                                                ],
+                                            );
+                                        }
+                                    }
                                 }
                             }
                         }
@@ -176,4 +301,86 @@ fn images(p: i32, r: i32, n: i32, side: i32, out: &mut [(i32, i32, i32); MAX_IMA
         m += 1;
     }
     m
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::Rng as _;
+
+    /// Every (id, offset) a query reports against a brute-force scan of every particle
+    /// and its periodic images, after random moves and falling/active switches (the
+    /// per-cell lists and their occupancy bits stay in step).
+    #[test]
+    fn query_finds_what_a_scan_finds_after_moves_and_list_switches() {
+        let dims = [40, 30, 60];
+        let exts = [1, 2, 4, 9];
+        let mut grid = Grid::new(dims, &exts);
+        let mut rng = crate::rng::stream(7, "grid-test");
+        let n = 300;
+        let mut pos = Vec::new();
+        let mut shape = Vec::new();
+        let mut falling = vec![false; n];
+        for id in 0..n {
+            let s = rng.random_range(0..exts.len());
+            let p = [0, 1, 2].map(|k| rng.random_range(0..dims[k]));
+            grid.insert(id as u32, s, p);
+            pos.push(p);
+            shape.push(s);
+        }
+        for round in 0..200 {
+            for _ in 0..50 {
+                let id = rng.random_range(0..n);
+                if rng.random_range(0..4) == 0 {
+                    falling[id] = !falling[id];
+                    grid.set_falling(id as u32, shape[id], pos[id], falling[id]);
+                } else {
+                    let old = pos[id];
+                    let new = [
+                        (old[0] + rng.random_range(-3..=3)).rem_euclid(dims[0]),
+                        (old[1] + rng.random_range(-3..=3)).rem_euclid(dims[1]),
+                        (old[2] + rng.random_range(-3..=3)).clamp(0, dims[2] - 1),
+                    ];
+                    grid.update(id as u32, shape[id], old, new);
+                    pos[id] = new;
+                }
+            }
+            let q = rng.random_range(0..n);
+            let (p, ext, gap) = (pos[q], exts[shape[q]], round % 5);
+            for lists in [Lists::All, Lists::Active, Lists::Falling] {
+                let mut got = Vec::new();
+                grid.query_in(lists, p, ext, gap, |r, d| {
+                    assert_eq!(r.p, pos[r.id as usize]);
+                    let e = exts[r.shape as usize];
+                    if d.iter().all(|&v| v.abs() <= ext + e + gap) {
+                        got.push((r.id, d));
+                    }
+                });
+                let mut want = Vec::new();
+                for j in 0..n {
+                    let keep = match lists {
+                        Lists::All => true,
+                        Lists::Active => !falling[j],
+                        Lists::Falling => falling[j],
+                    };
+                    let r = ext + exts[shape[j]] + gap;
+                    for ix in -2..=2 {
+                        for iy in -2..=2 {
+                            let d = [
+                                pos[j][0] + ix * dims[0] - p[0],
+                                pos[j][1] + iy * dims[1] - p[1],
+                                pos[j][2] - p[2],
+                            ];
+                            if keep && d.iter().all(|&v| v.abs() <= r) {
+                                want.push((j as u32, d));
+                            }
+                        }
+                    }
+                }
+                got.sort_unstable();
+                want.sort_unstable();
+                assert_eq!(got, want, "round {round}, {lists:?}");
+            }
+        }
+    }
 }
