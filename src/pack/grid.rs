@@ -41,21 +41,26 @@ struct Level {
 }
 
 impl Level {
+    /// Append `r` to list `w` of cell `c` (`slot`: every particle's index in its list).
     #[inline]
-    fn push(&mut self, c: usize, w: usize, r: Rec) {
-        self.cells[c][w].push(r);
+    fn push(&mut self, c: usize, w: usize, r: Rec, slot: &mut [u32]) {
+        let v = &mut self.cells[c][w];
+        slot[r.id as usize] = v.len() as u32;
+        v.push(r);
         self.occupied[w][c / 64] |= 1 << (c % 64);
     }
 
-    /// Remove and return the record of particle `id` from list `w` of cell `c`.
+    /// Remove and return the record of particle `id` from list `w` of cell `c` (the
+    /// last record takes its place).
     #[inline]
-    fn take(&mut self, c: usize, w: usize, id: u32) -> Rec {
+    fn take(&mut self, c: usize, w: usize, id: u32, slot: &mut [u32]) -> Rec {
         let v = &mut self.cells[c][w];
-        let k = v
-            .iter()
-            .position(|r| r.id == id)
-            .expect("particle in its cell");
+        let k = slot[id as usize] as usize;
+        assert_eq!(v[k].id, id, "particle {id} not where its slot says");
         let r = v.swap_remove(k);
+        if let Some(moved) = v.get(k) {
+            slot[moved.id as usize] = k as u32;
+        }
         if v.is_empty() {
             self.occupied[w][c / 64] &= !(1 << (c % 64));
         }
@@ -94,6 +99,9 @@ pub(crate) struct Grid {
     level_of: Vec<usize>,
     /// Per particle id: 1 when it is in its cell's falling list.
     list_of: Vec<u8>,
+    /// Per particle id: its index in its cell's list (a move finds it without a scan:
+    /// the cells of the large-grain levels hold hundreds of grains).
+    slot: Vec<u32>,
 }
 
 fn level_key(ext: i32) -> u32 {
@@ -141,6 +149,7 @@ impl Grid {
             levels,
             level_of: keys.into_iter().map(|k| k as usize).collect(),
             list_of: Vec::new(),
+            slot: Vec::new(),
         }
     }
 
@@ -154,6 +163,7 @@ impl Grid {
     pub fn insert(&mut self, id: u32, shape: usize, p: [i32; 3]) {
         if self.list_of.len() <= id as usize {
             self.list_of.resize(id as usize + 1, 0);
+            self.slot.resize(id as usize + 1, 0);
         }
         self.list_of[id as usize] = 0;
         let l = &mut self.levels[self.level_of[shape]];
@@ -166,6 +176,7 @@ impl Grid {
                 id,
                 shape: shape as u32,
             },
+            &mut self.slot,
         );
     }
 
@@ -177,16 +188,13 @@ impl Grid {
         let a = Self::cell_of(l, old);
         let b = Self::cell_of(l, new);
         if a == b {
-            let v = &mut l.cells[a][w];
-            let k = v
-                .iter()
-                .position(|r| r.id == id)
-                .expect("particle in its cell");
-            v[k].p = new;
-        } else {
-            let mut r = l.take(a, w, id);
+            let r = &mut l.cells[a][w][self.slot[id as usize] as usize];
+            debug_assert_eq!(r.id, id);
             r.p = new;
-            l.push(b, w, r);
+        } else {
+            let mut r = l.take(a, w, id, &mut self.slot);
+            r.p = new;
+            l.push(b, w, r, &mut self.slot);
         }
     }
 
@@ -201,8 +209,8 @@ impl Grid {
         self.list_of[id as usize] = to as u8;
         let l = &mut self.levels[self.level_of[shape]];
         let c = Self::cell_of(l, p);
-        let r = l.take(c, w, id);
-        l.push(c, to, r);
+        let r = l.take(c, w, id, &mut self.slot);
+        l.push(c, to, r, &mut self.slot);
     }
 
     /// Call `f(rec, d)` for every particle in the cells that can hold a reference voxel
