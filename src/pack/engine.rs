@@ -847,12 +847,16 @@ impl Bed {
     }
 
     /// The bodies that can bound the horizon of candidate `i` (shape `s`, at `p`): the
-    /// active ones (and the other candidates) within `gap`, and the falling
-    /// ones within `INTERACT_GAP`, the only falling bodies whose masks with `i` can be
-    /// non-zero (a falling body with a separation of 3 or more on some axis is a
-    /// compatible co-faller, `static_clear`). During `update_horizons` the candidates
-    /// are in the grid's active lists and every falling body in its falling lists falls
-    /// on.
+    /// active ones (with the candidates that are not falling) within `gap`, and the
+    /// falling ones (with the falling candidates, whose horizon ends now) within
+    /// `INTERACT_GAP`. A falling body that falls on and has a separation of 3 or more
+    /// on some axis is a compatible co-faller (`static_clear`) and never acts. A
+    /// falling candidate `j` further away is not seen, so it is no partner of `i`: if
+    /// it fails, its `clamp` bounds `i` (falling by then) by the same `pair_clear`
+    /// that the partner bound would have applied, and transitively; if it falls on,
+    /// the two are co-fallers. In the RSA cloud a twentieth of the grains are
+    /// candidates at every iteration, so seeing them all in the wide search was its
+    /// main cost.
     fn gather_for_horizon(
         &self,
         s: usize,
@@ -1772,9 +1776,6 @@ impl Bed {
             if c {
                 cands.push(i as u32);
                 self.cand[i] = true;
-                // Undecided: in the active lists while the horizons are computed.
-                self.grid
-                    .set_falling(i as u32, self.shape_of[i], self.pos[i], false);
             }
         }
         let mut hs = vec![0u64; n];

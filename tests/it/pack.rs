@@ -125,15 +125,27 @@ fn a_free_falling_particle_only_moves_down() {
 /// The event-driven skip of provably isolated falling grains changes nothing.
 #[test]
 fn free_fall_skip_is_exact() {
-    let s = spec([36, 36, 400], Digitisation::Genmic, &[(9, 40), (5, 60)]);
-    let run = |skip: bool| {
-        let mut p = params(Mode::Contact, 0.3, 9);
-        p.free_fall_skip = skip;
-        p.stop.max_iterations = 700;
-        let r = pack::run(&p, &s, &Silent).unwrap();
-        (r.particles, r.iterations, r.moves)
-    };
-    assert_eq!(run(true), run(false));
+    // Two sizes; then a wide PSD over four grid levels, whose RSA cloud holds many
+    // candidates at once (falling candidates are seen by each other's horizon search
+    // only within 2 voxels; a failing one clamps the others).
+    for (dims, classes, iterations) in [
+        ([36, 36, 400], vec![(9, 40), (5, 60)], 700),
+        (
+            [48, 48, 360],
+            vec![(15, 3), (7, 20), (3, 150), (2, 400)],
+            500,
+        ),
+    ] {
+        let s = spec(dims, Digitisation::Genmic, &classes);
+        let run = |skip: bool| {
+            let mut p = params(Mode::Contact, 0.3, 9);
+            p.free_fall_skip = skip;
+            p.stop.max_iterations = iterations;
+            let r = pack::run(&p, &s, &Silent).unwrap();
+            (r.particles, r.iterations, r.moves)
+        };
+        assert_eq!(run(true), run(false), "{classes:?}");
+    }
 }
 
 /// Particles, iterations and moves of a contact-mode bed run on `threads` workers.
