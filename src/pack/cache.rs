@@ -18,7 +18,7 @@ const DENSE_BUDGET: usize = 1 << 24;
 enum Store {
     /// Per offset: 0 = not computed, 1 = no interaction, k >= 2 = `entries[k - 2]` of
     /// the cache (distinct entries are shared, so the table is 4 bytes per offset).
-    /// A 2-byte index would be smaller, but a wide PSD has far more than 65 534
+    /// A 2-byte index would be smaller, but a wide PSD has far more than 65 533
     /// distinct entries (a Fig. 9 bed 744 512 after 1 500 iterations), and those
     /// beyond were kept in a hash map whose look-ups cost 10 % of such runs.
     Dense(Vec<u32>),

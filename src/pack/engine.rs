@@ -865,6 +865,10 @@ impl Bed {
         gap: i32,
         out: &mut Vec<(u32, [i32; 3])>,
     ) {
+        debug_assert!(
+            gap <= self.iso_gap,
+            "clamp searches iso_gap: no wider horizon search"
+        );
         let id = Some(i as u32);
         self.gather(Lists::Active, s, p, gap, out, id);
         self.gather(Lists::Falling, s, p, INTERACT_GAP, out, id);
@@ -1625,7 +1629,7 @@ impl Bed {
     }
 
     /// A cheap sufficient test that the horizon of candidate `i` is 0, from its
-    /// neighbour list before the wide grid query: an active body that is not itself a
+    /// neighbour list before the grid searches: an active body that is not itself a
     /// candidate and is not clear of `i` even for one iteration (`pair_clear` 0). The
     /// query would find that body at the same offset and set the horizon to 0 (it can
     /// be no co-falling partner: only candidates are), so the result is the same; the
@@ -1650,8 +1654,9 @@ impl Bed {
     }
 
     /// Horizon of candidate `i` at the start of iteration `t` (0: it cannot fall now).
-    /// Other candidates that can fall with `i` at their present offset are not counted
-    /// but pushed to `partners` with the bound that applies if they do not fall.
+    /// Other candidates that can fall with `i` at their present offset (a falling one
+    /// only within `INTERACT_GAP`, see [`Bed::gather_for_horizon`]) are not counted but
+    /// pushed to `partners` with the bound that applies if they do not fall.
     fn horizon(&mut self, i: usize, partners: &mut Vec<(u32, u32, u64)>) -> u64 {
         let s = self.shape_of[i];
         let p = self.pos[i];
@@ -1714,8 +1719,8 @@ impl Bed {
     }
 
     /// The search gaps of a horizon, narrow first: when the narrow search finds a
-    /// horizon below its cap, every body beyond it is clear for longer (and is no
-    /// partner that matters), so the wide search would find the same horizon and the
+    /// horizon below its cap, every body beyond it is clear for at least the cap, more
+    /// than the horizon found (and is no partner that matters), so the wide search would find the same horizon and the
     /// same partners below it. In a settled bed most candidates (grains dropping
     /// through the pores) end at the narrow search.
     #[inline]
@@ -1725,7 +1730,9 @@ impl Bed {
     }
 
     /// Particle `i` just stopped falling: bound the horizons of the falling bodies near
-    /// it, which counted it as co-moving.
+    /// it, which counted it as co-moving (or, if it was a falling candidate more than
+    /// `INTERACT_GAP` away, did not see it: this bound stands in for the partner bound;
+    /// the search gap of `clamp`, `iso_gap`, is the widest horizon search).
     fn clamp(&mut self, i: usize, work: &mut Vec<usize>) {
         let s = self.shape_of[i];
         let p = self.pos[i];
@@ -1758,8 +1765,10 @@ impl Bed {
     /// horizon is bounded by the floor, by the active bodies near it (`pair_clear`) and
     /// requires every falling body near it to be a compatible co-faller (`cofall_ok`).
     /// Candidates that are compatible co-fallers of each other are certified together:
-    /// when one fails, the bound of the pair applies to the other, transitively. A
-    /// falling particle that is not renewed clamps the falling bodies near it.
+    /// when one fails, the bound of the pair applies to the other, transitively (a
+    /// falling candidate is a partner only within `INTERACT_GAP`). A falling particle
+    /// that is not renewed clamps the falling bodies near it, which also bounds the
+    /// candidates that did not see it.
     fn update_horizons(&mut self) {
         if !self.skip {
             return;
@@ -1827,6 +1836,10 @@ impl Bed {
                 q += 1;
             }
         }
+        // Every certified candidate enters the falling lists, and every falling
+        // candidate that failed is pushed to `work`, before any `clamp` runs: the clamps
+        // must reach the candidates certified now (they stand in for the partner bounds
+        // of falling candidates further than `INTERACT_GAP`).
         let mut work = Vec::new();
         for &i in &cands {
             let i = i as usize;

@@ -189,7 +189,7 @@ impl Grid {
         let b = Self::cell_of(l, new);
         if a == b {
             let r = &mut l.cells[a][w][self.slot[id as usize] as usize];
-            debug_assert_eq!(r.id, id);
+            assert_eq!(r.id, id, "particle {id} not where its slot says");
             r.p = new;
         } else {
             let mut r = l.take(a, w, id, &mut self.slot);
@@ -283,9 +283,10 @@ impl Grid {
     }
 }
 
-/// Most periodic images of a query range on one axis. The widest query, a neighbour
-/// list rebuild (`2 (ext + emax + 8) + 1` voxels) in the narrowest box allowed
-/// (`2 emax + 4`), spans fewer than 6.
+/// Most periodic images of a query range on one axis. A neighbour-list rebuild (gap
+/// up to 10, `2 (ext + emax + 10) + 1` voxels) in the narrowest box allowed
+/// (`2 emax + 4`) spans at most 6; an isolation search (gap at most the box side minus
+/// `2 ext_max`) at most 4.
 const MAX_IMAGES: usize = 8;
 
 /// Split the periodic range [p - r, p + r] on an axis of length n into its images
