@@ -1551,53 +1551,82 @@ impl Bed {
         (m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0
     }
 
-    /// [`Bed::cofall_ok`] without filling the pair cache (`None`: an entry is missing).
-    fn cofall_ok_ro(&self, si: usize, sj: usize, d: [i32; 3]) -> Option<bool> {
+    /// [`Bed::cofall_ok`] without filling the pair cache: when an entry it needs is
+    /// missing, the pair goes to `missing` and the answer is `fallback`.
+    fn cofall_ok_ro(
+        &self,
+        si: usize,
+        sj: usize,
+        d: [i32; 3],
+        missing: &mut Vec<(usize, usize, [i32; 3])>,
+        fallback: bool,
+    ) -> bool {
         if static_clear(&self.cache.shapes[si], &self.cache.shapes[sj], d) {
-            return Some(true);
+            return true;
         }
-        let m = |e: Option<PairEntry>| e.map_or(0, |e| e.mask);
-        let m1 = m(self.cache.peek(si, sj, d)?);
-        let m2 = m(self.cache.peek(si, sj, [d[0], d[1], d[2] - 1])?);
-        let m3 = m(self.cache.peek(sj, si, [-d[0], -d[1], -d[2]])?);
-        let m4 = m(self.cache.peek(sj, si, [-d[0], -d[1], -d[2] - 1])?);
-        Some((m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0)
+        let ds = [
+            (si, sj, d),
+            (si, sj, [d[0], d[1], d[2] - 1]),
+            (sj, si, [-d[0], -d[1], -d[2]]),
+            (sj, si, [-d[0], -d[1], -d[2] - 1]),
+        ];
+        let mut mask = 0;
+        for (a, b, o) in ds {
+            match self.cache.peek(a, b, o) {
+                Some(e) => mask |= e.map_or(0, |e| e.mask),
+                None => {
+                    missing.push((si, sj, d));
+                    return fallback;
+                }
+            }
+        }
+        mask & (DISTURB | REST_BIT) == 0
     }
 
-    /// [`Bed::horizon`] without changing anything (`None`: a pair entry is missing).
-    fn horizon_ro(&self, i: usize) -> Option<Horizon> {
+    /// The horizon of candidate `i` without changing anything: returns it and pushes
+    /// the partners to `partners` (see [`Bed::horizon`]) and the diagnostic counts to
+    /// `diag`. The result holds only when `missing` is still empty on return: else
+    /// the pairs whose entries were missing are in it (all those the search needed),
+    /// and the search is to be redone once they are filled.
+    fn horizon_scan(
+        &self,
+        i: usize,
+        nb: &mut Vec<(u32, [i32; 3])>,
+        partners: &mut Vec<(u32, u32, u64)>,
+        missing: &mut Vec<(usize, usize, [i32; 3])>,
+        diag: &mut [u64; 6],
+    ) -> u64 {
         let s = self.shape_of[i];
         let p = self.pos[i];
         let t = self.t;
         let sh = &self.cache.shapes[s];
         let zb = p[2] + sh.lo[2];
         let zt = p[2] + sh.hi[2];
-        let mut out = Horizon {
-            h: 0,
-            partners: Vec::new(),
-            diag: [1, 0, 0, 0, 0, 0],
-        };
+        diag[0] += 1;
         if zb < 2 || zt > self.dims[2] - 2 {
-            out.diag[1] += 1;
-            return Some(out);
+            diag[1] += 1;
+            return 0;
         }
         if self.listed_blocker(i) {
-            out.diag[3] += 1;
-            return Some(out);
+            diag[3] += 1;
+            return 0;
         }
-        let mut nb = Vec::new();
+        let start = partners.len();
+        let mut h = 0;
         for gap in self.horizon_gaps() {
             let cap = horizon_cap(gap);
-            let mut h = ((zb - 1) as u64).min(cap);
+            h = ((zb - 1) as u64).min(cap);
             let mut why = 4;
-            out.partners.clear();
+            partners.truncate(start);
             nb.clear();
-            self.gather_for_horizon(s, p, i, gap, &mut nb);
-            for &(j, d) in &nb {
+            self.gather_for_horizon(s, p, i, gap, nb);
+            for &(j, d) in nb.iter() {
                 let j = j as usize;
                 let sj = self.shape_of[j];
                 if self.falling[j] && self.fall_until[j] > t {
-                    if !self.cofall_ok_ro(s, sj, d)? {
+                    // A missing entry counts as compatible: the scan goes on and
+                    // finds the other missing entries (the result is void anyway).
+                    if !self.cofall_ok_ro(s, sj, d, missing, true) {
                         why = 2;
                         h = 0;
                         break;
@@ -1605,8 +1634,12 @@ impl Bed {
                 } else {
                     let shapes = &self.cache.shapes;
                     let c = pair_clear(&shapes[s], &shapes[sj], d);
-                    if c < h && j != i && self.cand[j] && self.cofall_ok_ro(s, sj, d)? {
-                        out.partners.push((j as u32, i as u32, c));
+                    if c < h
+                        && j != i
+                        && self.cand[j]
+                        && self.cofall_ok_ro(s, sj, d, missing, false)
+                    {
+                        partners.push((j as u32, i as u32, c));
                     } else {
                         h = h.min(c);
                         if h == 0 {
@@ -1617,15 +1650,32 @@ impl Bed {
                 }
             }
             if h < cap || gap == self.iso_gap {
-                out.diag[why] += 1;
+                diag[why] += 1;
                 if h >= 1 {
-                    out.diag[5] += h;
+                    diag[5] += h;
                 }
-                out.h = h;
                 break;
             }
         }
-        Some(out)
+        h
+    }
+
+    /// [`Bed::horizon`] without changing anything (`None`: a pair entry is missing).
+    fn horizon_ro(&self, i: usize) -> Option<Horizon> {
+        let mut out = Horizon {
+            h: 0,
+            partners: Vec::new(),
+            diag: [0; 6],
+        };
+        let mut missing = Vec::new();
+        out.h = self.horizon_scan(
+            i,
+            &mut Vec::new(),
+            &mut out.partners,
+            &mut missing,
+            &mut out.diag,
+        );
+        missing.is_empty().then_some(out)
     }
 
     /// A cheap sufficient test that the horizon of candidate `i` is 0, from its
@@ -1656,66 +1706,28 @@ impl Bed {
     /// Horizon of candidate `i` at the start of iteration `t` (0: it cannot fall now).
     /// Other candidates that can fall with `i` at their present offset (a falling one
     /// only within `INTERACT_GAP`, see [`Bed::gather_for_horizon`]) are not counted but
-    /// pushed to `partners` with the bound that applies if they do not fall.
+    /// pushed to `partners` with the bound that applies if they do not fall. The search
+    /// is [`Bed::horizon_scan`], redone after filling the pair entries it found missing
+    /// (each round fills at least one, and the bed does not change between rounds).
     fn horizon(&mut self, i: usize, partners: &mut Vec<(u32, u32, u64)>) -> u64 {
-        let s = self.shape_of[i];
-        let p = self.pos[i];
-        let t = self.t;
-        let sh = &self.cache.shapes[s];
-        let zb = p[2] + sh.lo[2];
-        let zt = p[2] + sh.hi[2];
-        self.diag[0] += 1;
-        if zb < 2 || zt > self.dims[2] - 2 {
-            self.diag[1] += 1;
-            return 0;
-        }
-        if self.listed_blocker(i) {
-            self.diag[3] += 1;
-            return 0;
-        }
         let mut nb = std::mem::take(&mut self.scratch);
+        let mut missing = Vec::new();
         let start = partners.len();
-        let mut h = 0;
-        for gap in self.horizon_gaps() {
-            let cap = horizon_cap(gap);
-            h = ((zb - 1) as u64).min(cap);
-            let mut why = 4;
-            partners.truncate(start);
-            nb.clear();
-            self.gather_for_horizon(s, p, i, gap, &mut nb);
-            for &(j, d) in &nb {
-                let j = j as usize;
-                let sj = self.shape_of[j];
-                if self.falling[j] && self.fall_until[j] > t {
-                    if !self.cofall_ok(s, sj, d) {
-                        why = 2;
-                        h = 0;
-                        break;
-                    }
-                } else {
-                    let shapes = &self.cache.shapes;
-                    let c = pair_clear(&shapes[s], &shapes[sj], d);
-                    if c < h && j != i && self.cand[j] && self.cofall_ok(s, sj, d) {
-                        partners.push((j as u32, i as u32, c));
-                    } else {
-                        h = h.min(c);
-                        if h == 0 {
-                            why = 3;
-                            break;
-                        }
-                    }
+        loop {
+            let mut diag = [0; 6];
+            let h = self.horizon_scan(i, &mut nb, partners, &mut missing, &mut diag);
+            if missing.is_empty() {
+                for q in 0..6 {
+                    self.diag[q] += diag[q];
                 }
+                self.scratch = nb;
+                return h;
             }
-            if h < cap || gap == self.iso_gap {
-                self.diag[why] += 1;
-                if h >= 1 {
-                    self.diag[5] += h;
-                }
-                break;
+            partners.truncate(start);
+            for (si, sj, d) in missing.drain(..) {
+                self.cofall_ok(si, sj, d);
             }
         }
-        self.scratch = nb;
-        h
     }
 
     /// The search gaps of a horizon, narrow first: when the narrow search finds a
