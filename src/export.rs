@@ -546,6 +546,33 @@ fn slab_depth(lattice: &Lattice, bytes_per_value: usize) -> usize {
     ((4 << 20) / plane).clamp(1, lattice.dims[2].max(1))
 }
 
+/// Write the phase image's voxels as one byte each, mapped by `values`, in x-fastest
+/// order (z outermost): the pixel block of the `.raw`, TIFF and legacy VTK exports.
+///
+/// ```
+/// let mut img = cempack::PhaseImage::pore(cempack::Lattice::periodic([2, 1, 2], 1.0));
+/// img.voxels = vec![1, 2, 3, 4]; // (x0,z0) (x0,z1) (x1,z0) (x1,z1)
+/// let mut out = Vec::new();
+/// cempack::export::write_xfast_bytes(&mut out, &img, &cempack::export::VoxelValues::Phase).unwrap();
+/// assert_eq!(out, [1, 3, 2, 4]);
+/// ```
+pub fn write_xfast_bytes<W: std::io::Write>(
+    w: &mut W,
+    img: &PhaseImage,
+    values: &VoxelValues,
+) -> Result<()> {
+    let lut = values.lut();
+    for_each_xfast_slab(
+        &img.lattice,
+        &img.voxels,
+        |v| lut[v as usize],
+        |_, s| {
+            w.write_all(s)?;
+            Ok(())
+        },
+    )
+}
+
 /// Stream `values` (stored z fastest, see [`Lattice::index`]) in **x-fastest** order
 /// (z outermost, then y, then x: the order of VTK, MetaImage and TIFF stacks), one slab
 /// of whole z slices at a time. `f` gets the first z of the slab and the mapped values

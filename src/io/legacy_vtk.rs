@@ -19,7 +19,7 @@
 //! as big-endian `u32`, then a newline. The voxels are cells, as in [`super::vti`].
 
 use crate::error::Result;
-use crate::export::{for_each_xfast_slab, VoxelValues};
+use crate::export::{for_each_xfast_slab, write_xfast_bytes, VoxelValues};
 use crate::image::{ParticleImage, PhaseImage};
 use byteorder::{BigEndian, ByteOrder};
 use std::io::Write;
@@ -69,16 +69,7 @@ pub fn write<W: Write>(
     particle_ids: Option<&ParticleImage>,
 ) -> Result<()> {
     w.write_all(header(img, values).as_bytes())?;
-    let lut = values.lut();
-    for_each_xfast_slab(
-        &img.lattice,
-        &img.voxels,
-        |v| lut[v as usize],
-        |_, s| {
-            w.write_all(s)?;
-            Ok(())
-        },
-    )?;
+    write_xfast_bytes(w, img, values)?;
     w.write_all(b"\n")?;
     if let Some(p) = particle_ids {
         w.write_all(PARTICLE_HEADER.as_bytes())?;

@@ -27,7 +27,7 @@
 //! inflates gzip and zlib streams alike).
 
 use crate::error::{Error, Result};
-use crate::export::{for_each_xfast_slab, VoxelValues};
+use crate::export::{write_xfast_bytes, VoxelValues};
 use crate::image::PhaseImage;
 use crate::lattice::Lattice;
 use crate::phase;
@@ -85,16 +85,7 @@ impl RawPaths {
 /// assert_eq!(out, [1, 3, 2, 4]);
 /// ```
 pub fn write_raw<W: Write>(w: &mut W, img: &PhaseImage, values: &VoxelValues) -> Result<()> {
-    let lut = values.lut();
-    for_each_xfast_slab(
-        &img.lattice,
-        &img.voxels,
-        |v| lut[v as usize],
-        |_, s| {
-            w.write_all(s)?;
-            Ok(())
-        },
-    )
+    write_xfast_bytes(w, img, values)
 }
 
 /// The `.mhd` header text; `compressed_size` is the gzip file size when compressed.

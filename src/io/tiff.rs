@@ -12,7 +12,7 @@
 //! Classic TIFF offsets are 32-bit: images over 4 GiB are refused (use `.vti` or `.raw`).
 
 use crate::error::{Error, Result};
-use crate::export::{for_each_xfast_slab, VoxelValues};
+use crate::export::{write_xfast_bytes, VoxelValues};
 use crate::image::PhaseImage;
 use std::io::Write;
 
@@ -85,16 +85,7 @@ pub fn write<W: Write>(w: &mut W, img: &PhaseImage, values: &VoxelValues) -> Res
     w.write_all(&42u16.to_le_bytes())?;
     w.write_all(&(first_ifd as u32).to_le_bytes())?;
     // Pixel data, z slice after z slice.
-    let lut = values.lut();
-    for_each_xfast_slab(
-        &img.lattice,
-        &img.voxels,
-        |v| lut[v as usize],
-        |_, s| {
-            w.write_all(s)?;
-            Ok(())
-        },
-    )?;
+    write_xfast_bytes(w, img, values)?;
     if data_end & 1 == 1 {
         w.write_all(&[0])?;
     }
