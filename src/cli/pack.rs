@@ -140,6 +140,15 @@ pub struct PackArgs {
     /// Print the bed (grains per class, box) and estimated memory and time; run nothing.
     #[arg(long)]
     pub dry_run: bool,
+    /// Keep the run's state in FILE (formats/checkpoint.md), written every
+    /// --checkpoint-every seconds and removed when the run ends; when FILE exists, go
+    /// on from it (it must be of this run: same options and engine). An interrupted
+    /// run started again with the same command gives the same bed.
+    #[arg(long, value_name = "FILE")]
+    pub checkpoint: Option<PathBuf>,
+    /// Wall seconds between two checkpoints.
+    #[arg(long, value_name = "SECONDS", default_value_t = 300.0)]
+    pub checkpoint_every: f64,
 }
 
 #[derive(Serialize)]
@@ -173,6 +182,9 @@ struct Summary<'a> {
     image_dims: Option<[usize; 3]>,
     params: &'a PackParams,
     threads: usize,
+    /// With `--checkpoint`: the iteration the run went on from.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    resumed_from_iteration: Option<u64>,
     wall_seconds: f64,
 }
 
@@ -359,10 +371,32 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
     }
     let params = params_of(&a, threads);
     params.validate()?;
+    if !(a.checkpoint_every.is_finite() && a.checkpoint_every >= 0.0) {
+        bail!(
+            "--checkpoint-every must be a number of seconds, 0 or more (got {})",
+            a.checkpoint_every
+        );
+    }
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
+    if let Some(file) = &a.checkpoint {
+        cempack::export::check_writable(file, true)?;
+    }
     let bar = Bar::new(a.quiet);
-    let result = cempack::pack::run(&params, &spec, &bar);
+    let (result, resumed_from, earlier_seconds) = match &a.checkpoint {
+        None => (cempack::pack::run(&params, &spec, &bar), None, 0.0),
+        Some(file) => {
+            let t0 = Instant::now();
+            let every = std::time::Duration::from_secs_f64(a.checkpoint_every);
+            match cempack::pack::checkpoint::run(&params, &spec, &bar, file, every, true) {
+                Ok(d) => {
+                    let earlier = (d.seconds - t0.elapsed().as_secs_f64()).max(0.0);
+                    (Ok(d.result), d.resumed_from, earlier)
+                }
+                Err(e) => (Err(e), None, 0.0),
+            }
+        }
+    };
     bar.finish();
     let result = result?;
     let image_dims = if a.no_image {
@@ -405,7 +439,8 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         image_dims,
         params: &params,
         threads,
-        wall_seconds: started.elapsed().as_secs_f64(),
+        resumed_from_iteration: resumed_from,
+        wall_seconds: earlier_seconds + started.elapsed().as_secs_f64(),
     };
     cempack::io::atomic::write_file(&a.out.join("bed.json"), |w| {
         serde_json::to_writer_pretty(&mut *w, &summary)

@@ -80,10 +80,14 @@ pub struct ReproduceArgs {
     #[arg(long)]
     pub threads: Option<usize>,
     /// Reuse the runs an earlier invocation finished with the same settings and engine
-    /// (DIR/runs/<key>.json, written as each run finishes): an interrupted reproduction
-    /// goes on where it stopped.
+    /// (DIR/runs/<key>.json, written as each run finishes), and go on with the runs it
+    /// left unfinished from their checkpoints (DIR/runs/<key>.ckpt.json): an
+    /// interrupted reproduction goes on where it stopped, with the same results.
     #[arg(long)]
     pub resume: bool,
+    /// Wall seconds between two checkpoints of a run in progress.
+    #[arg(long, value_name = "SECONDS", default_value_t = 300.0)]
+    pub checkpoint_every: f64,
     /// No progress lines on stderr.
     #[arg(long, short)]
     pub quiet: bool,
@@ -344,11 +348,24 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
 /// How a run's stop column spells the iteration cap.
 const CAPPED: &str = "IterationCap";
 
-fn execute(run: &RunSpec) -> anyhow::Result<Vec<Row>> {
-    let t0 = std::time::Instant::now();
-    let r = pack::run(&run.params, &run.spec, &cempack::progress::Silent)
-        .with_context(|| format!("{} {}", run.study, run.case))?;
-    let secs = t0.elapsed().as_secs_f64();
+/// Run `run`, keeping its state in the checkpoint file `ck` (every `every`; with
+/// `resume`, going on from the one an interrupted invocation left).
+fn execute(
+    run: &RunSpec,
+    ck: &std::path::Path,
+    every: std::time::Duration,
+    resume: bool,
+) -> anyhow::Result<Vec<Row>> {
+    let done = pack::checkpoint::run(
+        &run.params,
+        &run.spec,
+        &cempack::progress::Silent,
+        ck,
+        every,
+        resume,
+    )
+    .with_context(|| format!("{} {}", run.study, run.case))?;
+    let (r, secs) = (done.result, done.seconds);
     let m = &r.measures;
     let stop = match r.stop_reason {
         pack::StopReason::Settled => "Settled",
@@ -501,6 +518,12 @@ fn run_file(out: &std::path::Path, run: &RunSpec) -> PathBuf {
     out.join("runs").join(format!("{hex}.json"))
 }
 
+/// The checkpoint of an unfinished run beside its run file: `runs/<key>.ckpt.json`
+/// (`formats/checkpoint.md`), removed when the run finishes.
+fn checkpoint_file(run_file: &std::path::Path) -> PathBuf {
+    run_file.with_extension("ckpt.json")
+}
+
 /// A run file: the rows, and the bits of their numbers (`phi_bulk`, `phi_deep`, `cof`,
 /// `coordination`, `seconds`), which JSON numbers do not bring back exactly.
 #[derive(Serialize, Deserialize)]
@@ -553,11 +576,17 @@ type RunRows = anyhow::Result<(Vec<Row>, bool)>;
 
 /// The rows of `run`: `earlier` (read from its run file by `--resume`) when given, else
 /// computed and written to `file`.
-fn rows_of(run: &RunSpec, file: &std::path::Path, earlier: Option<Vec<Row>>) -> RunRows {
+fn rows_of(
+    run: &RunSpec,
+    file: &std::path::Path,
+    earlier: Option<Vec<Row>>,
+    a: &ReproduceArgs,
+) -> RunRows {
     if let Some(rows) = earlier {
         return Ok((rows, true));
     }
-    let rows = execute(run)?;
+    let every = std::time::Duration::from_secs_f64(a.checkpoint_every);
+    let rows = execute(run, &checkpoint_file(file), every, a.resume)?;
     let stored = RunFile::new(rows);
     cempack::io::atomic::write_file(file, |w| {
         serde_json::to_writer_pretty(&mut *w, &stored)
@@ -583,6 +612,11 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         s.window = w;
     }
     s.measure = a.stop_on.measure();
+    anyhow::ensure!(
+        a.checkpoint_every.is_finite() && a.checkpoint_every >= 0.0,
+        "--checkpoint-every must be a number of seconds, 0 or more (got {})",
+        a.checkpoint_every
+    );
     let runs = plan(&s, a.seed, &a.studies)?;
     std::fs::create_dir_all(a.out.join("runs"))
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
@@ -622,7 +656,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
             .par_bridge()
             .map(|(k, before)| {
                 let r = &runs[k];
-                let out = rows_of(r, &run_file(&a.out, r), before);
+                let out = rows_of(r, &run_file(&a.out, r), before, &a);
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !a.quiet {
                     let how = match &out {

@@ -2,6 +2,7 @@
 //! [`crate::pack`] and `formats/engine.md`.
 
 use super::cache::PairCache;
+use super::checkpoint::{self, Checkpoint};
 use super::grid::{Grid, Lists};
 use super::measure::{self, Measures};
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
@@ -463,6 +464,151 @@ impl Bed {
             })
             .collect();
         bed.ready();
+        Ok(bed)
+    }
+
+    /// The state of the bed between two iterations, for [`Bed::restore`]; `seconds`:
+    /// the wall time the run has taken so far.
+    ///
+    /// ```
+    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper,
+    ///     classes: vec![GrainClass { size: 3, count: 10 }] };
+    /// let mut bed = Bed::from_rsa(&PackParams::default(), &spec).unwrap();
+    /// bed.step();
+    /// let ck = bed.checkpoint(1.5);
+    /// assert_eq!((ck.iteration, ck.grains.len(), ck.history.len()), (1, 10, 1));
+    /// ```
+    pub fn checkpoint(&self, seconds: f64) -> Checkpoint {
+        Checkpoint {
+            format: checkpoint::FORMAT.into(),
+            version: checkpoint::VERSION,
+            engine: crate::calibrate::engine_id(),
+            fingerprint: checkpoint::fingerprint(&self.params, &self.spec),
+            seed: self.params.seed,
+            iteration: self.t,
+            moves: self.moves,
+            seconds,
+            grains: self
+                .pos
+                .iter()
+                .zip(&self.shape_of)
+                .map(|(p, &s)| [s as i64, p[0] as i64, p[1] as i64, p[2] as i64])
+                .collect(),
+            history: self
+                .history
+                .iter()
+                .map(|h| [h.0.to_bits(), h.1.to_bits(), h.2 as u64, h.3.to_bits()])
+                .collect(),
+        }
+    }
+
+    /// The bed of a checkpoint written by [`Bed::checkpoint`] for the same parameters
+    /// and bed (`params.threads` may differ): it goes on exactly as the bed that wrote
+    /// it would have. Fails, saying why, when the checkpoint is of another run, another
+    /// engine revision, or does not fit the bed (a class or a grain outside the box,
+    /// class counts that differ, two grains that overlap).
+    ///
+    /// ```
+    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper,
+    ///     classes: vec![GrainClass { size: 3, count: 10 }] };
+    /// let params = PackParams::default();
+    /// let mut bed = Bed::from_rsa(&params, &spec).unwrap();
+    /// bed.step();
+    /// let ck = bed.checkpoint(0.0);
+    /// let mut again = Bed::restore(&params, &spec, &ck).unwrap();
+    /// bed.step();
+    /// again.step();
+    /// assert_eq!(bed.centres(), again.centres());
+    /// let mut other = params.clone();
+    /// other.cof = 0.7;
+    /// assert!(Bed::restore(&other, &spec, &ck).is_err());
+    /// ```
+    pub fn restore(params: &PackParams, spec: &BedSpec, ck: &Checkpoint) -> Result<Bed> {
+        let bad = |m: String| Error::invalid("checkpoint", m);
+        let engine = crate::calibrate::engine_id();
+        if ck.engine != engine {
+            return Err(bad(format!(
+                "written by {}, this build is {engine}: start the run again",
+                ck.engine
+            )));
+        }
+        if ck.fingerprint != checkpoint::fingerprint(params, spec) {
+            return Err(bad(
+                "of another run (its parameters or bed differ from these)".into(),
+            ));
+        }
+        let (mut bed, counts) = Bed::empty(params, spec)?;
+        let total: usize = counts.iter().sum();
+        if ck.grains.len() != total {
+            return Err(bad(format!(
+                "holds {} grains, the bed {total}",
+                ck.grains.len()
+            )));
+        }
+        let mut seen = vec![0usize; counts.len()];
+        for (k, g) in ck.grains.iter().enumerate() {
+            let s = usize::try_from(g[0])
+                .ok()
+                .filter(|&s| s < counts.len())
+                .ok_or_else(|| bad(format!("grain {k}: no size class {}", g[0])))?;
+            let sh = &bed.cache.shapes[s];
+            let inside = |v: i64, n: i32| (0..n as i64).contains(&v);
+            let p = [g[1], g[2], g[3]];
+            if !inside(p[0], bed.dims[0])
+                || !inside(p[1], bed.dims[1])
+                || !inside(p[2] + sh.lo[2] as i64, bed.dims[2])
+                || !inside(p[2] + sh.hi[2] as i64, bed.dims[2])
+            {
+                return Err(bad(format!("grain {k} at {p:?} is outside the box")));
+            }
+            seen[s] += 1;
+            bed.push_grain(s, p.map(|v| v as i32));
+        }
+        if seen != counts {
+            return Err(bad(format!(
+                "grains per class {seen:?}, the bed {counts:?}"
+            )));
+        }
+        bed.classes = bed
+            .cache
+            .shapes
+            .iter()
+            .zip(&counts)
+            .map(|(sh, &c)| ClassCount {
+                diameter: sh.diameter,
+                size: sh.size,
+                voxels_each: sh.volume,
+                requested: c,
+                placed: c,
+            })
+            .collect();
+        bed.t = ck.iteration;
+        bed.moves = ck.moves;
+        bed.history = ck
+            .history
+            .iter()
+            .map(|h| {
+                (
+                    f64::from_bits(h[0]),
+                    f64::from_bits(h[1]),
+                    h[2] as usize,
+                    f64::from_bits(h[3]),
+                )
+            })
+            .collect();
+        if bed.history.len() as u64 != bed.t {
+            return Err(bad(format!(
+                "{} history rows for {} iterations",
+                bed.history.len(),
+                bed.t
+            )));
+        }
+        bed.ready();
+        bed.check_no_overlap().map_err(bad)?;
         Ok(bed)
     }
 
@@ -1916,21 +2062,52 @@ impl Bed {
     /// Iterate until the stop rule fires (at once in `rsa` mode). Reports progress as
     /// stage `pack`, iterations of the cap, with the moving count and the bulk phi.
     pub fn run(&mut self, progress: &dyn Progress) -> StopReason {
+        match self.run_with(progress, |_| Ok::<(), std::convert::Infallible>(())) {
+            Ok(r) => r,
+            Err(never) => match never {},
+        }
+    }
+
+    /// [`Bed::run`], calling `each` after every iteration (to write checkpoints, say):
+    /// the first error it returns stops the run and is returned, the bed left as it
+    /// is (a later `run_with` goes on from there).
+    ///
+    /// ```
+    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper,
+    ///     classes: vec![GrainClass { size: 3, count: 10 }] };
+    /// let mut params = PackParams::default();
+    /// params.stop.max_iterations = 50;
+    /// let mut bed = Bed::from_rsa(&params, &spec).unwrap();
+    /// let mut seen = 0;
+    /// let stop = bed.run_with(&cempack::progress::Silent, |b| {
+    ///     seen += 1;
+    ///     if b.iteration() == 20 { Err("interrupted") } else { Ok(()) }
+    /// });
+    /// assert_eq!((stop, seen, bed.iteration()), (Err("interrupted"), 20, 20));
+    /// ```
+    pub fn run_with<E>(
+        &mut self,
+        progress: &dyn Progress,
+        mut each: impl FnMut(&Bed) -> std::result::Result<(), E>,
+    ) -> std::result::Result<StopReason, E> {
         if self.params.mode == Mode::Rsa {
             self.stop = Some(StopReason::RsaOnly);
-            return StopReason::RsaOnly;
+            return Ok(StopReason::RsaOnly);
         }
         if let Some(r) = self.stop {
-            return r;
+            return Ok(r);
         }
         let cap = self.params.stop.max_iterations;
         loop {
             if let Some(r) = self.check_stop() {
                 self.stop = Some(r);
                 progress.update("pack", self.t, cap, "done");
-                return r;
+                return Ok(r);
             }
             let st = self.step();
+            each(self)?;
             if st.iteration % 10 == 0 || st.iteration == 1 {
                 progress.update(
                     "pack",

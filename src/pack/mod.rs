@@ -3,7 +3,8 @@
 //!
 //! Design note with the paper's equation numbers and every reading of an under-specified
 //! step: `formats/engine.md`; the `bed.json` summary written by `cempack pack`:
-//! `formats/bed-json.md`.
+//! `formats/bed-json.md`; the checkpoints of long runs ([`checkpoint`], an interrupted
+//! run goes on with the same result): `formats/checkpoint.md`.
 //!
 //! One iteration ([`Bed::step`]) visits the particles in a fresh random order; each
 //! one, in turn, against the current positions of the others:
@@ -44,12 +45,14 @@
 #![allow(clippy::needless_range_loop)] // loops over the 3 axes and 6 faces read best indexed
 
 mod cache;
+pub mod checkpoint;
 mod engine;
 mod grid;
 pub mod measure;
 mod random;
 mod shape;
 
+pub use checkpoint::Checkpoint;
 pub use engine::{Bed, StepStats};
 pub use measure::{Measures, Window};
 

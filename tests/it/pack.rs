@@ -148,6 +148,215 @@ fn free_fall_skip_is_exact() {
     }
 }
 
+/// A run interrupted twice and restored from its checkpoints (through the file
+/// format, on another thread count) ends in the bed of the uninterrupted run: the same
+/// grains, iterations, moves and stop; interrupted in the fall (free-fall certificates
+/// in flight) and once settled enough for the stop rule's windows to matter.
+#[test]
+fn run_restored_from_checkpoints_gives_the_uninterrupted_bed() {
+    let mut reasons = Vec::new();
+    for (dims, rule, classes, cof, stops) in [
+        (
+            [48, 48, 360],
+            Digitisation::Genmic,
+            vec![(15, 3), (7, 20), (3, 150), (2, 400)],
+            0.3,
+            [120, 310],
+        ),
+        (
+            [30, 30, 200],
+            Digitisation::Paper,
+            vec![(3, 200)],
+            0.0,
+            [40, 450],
+        ),
+    ] {
+        let s = spec(dims, rule, &classes);
+        let mut p = params(Mode::Contact, cof, 5);
+        p.stop.window = 60;
+        p.stop.max_iterations = 700;
+        let whole = pack::run(&p, &s, &Silent).unwrap();
+        let mut bed = Bed::from_rsa(&p, &s).unwrap();
+        for (piece, &at) in stops.iter().enumerate() {
+            let r = bed.run_with(
+                &Silent,
+                |b| {
+                    if b.iteration() == at {
+                        Err(at)
+                    } else {
+                        Ok(())
+                    }
+                },
+            );
+            assert_eq!(r, Err(at), "{classes:?}: the run stopped before {at}");
+            let mut file = Vec::new();
+            pack::checkpoint::write(&mut file, &bed.checkpoint(at as f64)).unwrap();
+            let ck = pack::checkpoint::read(&file[..]).unwrap();
+            assert_eq!((ck.iteration, ck.seconds), (at, at as f64));
+            let mut q = p.clone();
+            q.threads = 1 + (piece + 1) % 2;
+            bed = Bed::restore(&q, &s, &ck).unwrap();
+        }
+        bed.run(&Silent);
+        let again = bed.finish();
+        assert_eq!(again.particles, whole.particles, "{classes:?}");
+        assert_eq!(
+            (again.iterations, again.moves, again.stop_reason),
+            (whole.iterations, whole.moves, whole.stop_reason),
+            "{classes:?}"
+        );
+        assert_eq!(
+            again.measures.packing_fraction_bulk,
+            whole.measures.packing_fraction_bulk
+        );
+        reasons.push(whole.stop_reason);
+    }
+    assert!(
+        reasons.contains(&pack::StopReason::Settled),
+        "no bed stopped by the window rule ({reasons:?}): the restored history is not tested"
+    );
+}
+
+/// A checkpoint restores only the run that wrote it, and a damaged one is refused
+/// with a reason.
+#[test]
+fn restore_refuses_a_checkpoint_of_another_run_or_a_damaged_one() {
+    let s = spec([24, 24, 80], Digitisation::Paper, &[(3, 30)]);
+    let p = params(Mode::Contact, 0.3, 2);
+    let mut bed = Bed::from_rsa(&p, &s).unwrap();
+    for _ in 0..5 {
+        bed.step();
+    }
+    let ck = bed.checkpoint(0.0);
+    let refused = |p: &PackParams, s: &BedSpec, ck: &pack::Checkpoint| match Bed::restore(p, s, ck)
+    {
+        Ok(_) => panic!("a checkpoint of another run or a damaged one was accepted"),
+        Err(e) => e.to_string(),
+    };
+    let mut other = p.clone();
+    other.seed = 3;
+    assert!(refused(&other, &s, &ck).contains("of another run"));
+    let s2 = spec([24, 24, 80], Digitisation::Paper, &[(3, 31)]);
+    assert!(refused(&p, &s2, &ck).contains("of another run"));
+    let mut e = ck.clone();
+    e.engine = "cempack-engine r0".into();
+    assert!(refused(&p, &s, &e).contains("written by cempack-engine r0"));
+    let mut e = ck.clone();
+    e.grains[4][3] = 79;
+    assert!(refused(&p, &s, &e).contains("grain 4 at"));
+    let mut e = ck.clone();
+    e.grains.pop();
+    assert!(refused(&p, &s, &e).contains("holds 29 grains, the bed 30"));
+    let mut e = ck.clone();
+    e.grains[1] = e.grains[0];
+    assert!(refused(&p, &s, &e).contains("overlap"));
+    let mut e = ck.clone();
+    e.history.pop();
+    assert!(refused(&p, &s, &e).contains("4 history rows for 5 iterations"));
+    let mut text = Vec::new();
+    pack::checkpoint::write(&mut text, &ck).unwrap();
+    let text = String::from_utf8(text)
+        .unwrap()
+        .replace("\"version\":1", "\"version\":9");
+    let err = pack::checkpoint::read(text.as_bytes())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("version") && err.contains("reads version 1"),
+        "{err}"
+    );
+}
+
+/// `cempack pack --checkpoint`: a run killed in the middle and started again with the
+/// same command goes on from its checkpoint and writes the bed of an uninterrupted run.
+#[test]
+fn pack_killed_and_started_again_goes_on_from_its_checkpoint() {
+    let dir = scratch("pack_checkpoint_kill");
+    let ck = dir.join("bed.ckpt.json");
+    let (a, b) = (dir.join("whole"), dir.join("pieces"));
+    let common = [
+        "pack",
+        "--radius",
+        "3",
+        "--count",
+        "400",
+        "--box",
+        "40x40x300",
+        "--cof",
+        "0.3",
+        "--seed",
+        "4",
+        "--max-iterations",
+        "700",
+        "--window",
+        "100",
+        "--no-image",
+        "-q",
+    ];
+    let run = |out: &std::path::Path, extra: &[&str]| {
+        let mut args: Vec<&str> = common.to_vec();
+        args.extend(["--out", out.to_str().unwrap()]);
+        args.extend(extra);
+        args.into_iter().map(String::from).collect::<Vec<_>>()
+    };
+    let o = cempack(&run(&a, &[]).iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    let pieces = run(
+        &b,
+        &[
+            "--checkpoint",
+            ck.to_str().unwrap(),
+            "--checkpoint-every",
+            "0",
+        ],
+    );
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cempack"))
+        .args(&pieces)
+        .spawn()
+        .unwrap();
+    // Kill it once its checkpoint is past iteration 50 (written after every iteration).
+    let t0 = std::time::Instant::now();
+    loop {
+        let at = std::fs::read(&ck)
+            .ok()
+            .and_then(|t| pack::checkpoint::read(&t[..]).ok())
+            .map_or(0, |c| c.iteration);
+        if at > 50 {
+            break;
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it was killed"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no checkpoint after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(5));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    assert!(!b.join("bed.json").exists());
+    let o = cempack(&pieces.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(!ck.exists(), "the checkpoint is removed when the run ends");
+    let csv = |d: &std::path::Path| std::fs::read(d.join("bed.particles.csv")).unwrap();
+    assert_eq!(csv(&a), csv(&b));
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(b.join("bed.json")).unwrap()).unwrap();
+    assert!(
+        json["resumed_from_iteration"].as_u64().unwrap() > 50,
+        "{json}"
+    );
+    let whole: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(a.join("bed.json")).unwrap()).unwrap();
+    assert!(whole.get("resumed_from_iteration").is_none());
+    assert_eq!(json["iterations"], whole["iterations"]);
+    assert_eq!(json["moves"], whole["moves"]);
+    // A checkpoint of other options is refused, naming the file.
+    std::fs::copy(dir.join("pieces").join("bed.json"), &ck).unwrap();
+    let o = cempack(&pieces.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("bed.ckpt.json"), "{}", stderr(&o));
+}
+
 /// Particles, iterations and moves of a contact-mode bed run on `threads` workers.
 fn run_with_threads(
     s: &BedSpec,
