@@ -586,7 +586,16 @@ fn rows_of(
         return Ok((rows, true));
     }
     let every = std::time::Duration::from_secs_f64(a.checkpoint_every);
-    let rows = execute(run, &checkpoint_file(file), every, a.resume)?;
+    let ck = checkpoint_file(file);
+    if a.resume && !a.quiet && ck.exists() {
+        eprintln!(
+            "reproduce-paper: {} {} goes on from its checkpoint {}",
+            run.study,
+            run.case,
+            ck.display()
+        );
+    }
+    let rows = execute(run, &ck, every, a.resume)?;
     let stored = RunFile::new(rows);
     cempack::io::atomic::write_file(file, |w| {
         serde_json::to_writer_pretty(&mut *w, &stored)

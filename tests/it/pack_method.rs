@@ -441,6 +441,101 @@ fn a_table_cached_by_an_earlier_version_is_still_found() {
     );
 }
 
+/// A reproduction killed with a run in progress goes on, with `--resume`, from that
+/// run's checkpoint (`runs/<key>.ckpt.json`) and gives the rows of an uninterrupted one.
+#[test]
+fn reproduce_paper_resume_goes_on_from_the_checkpoint_of_a_run_in_progress() {
+    let (whole, pieces) = (
+        scratch("reproduce-ck-whole"),
+        scratch("reproduce-ck-pieces"),
+    );
+    let args = |out: &Path| -> Vec<String> {
+        [
+            "reproduce-paper",
+            "--scale",
+            "tiny",
+            "--studies",
+            "fig8",
+            "--threads",
+            "1",
+            "--max-iterations",
+            "3000",
+            "--window",
+            "3000",
+            "--checkpoint-every",
+            "0",
+            "--resume",
+            "--out",
+            out.to_str().unwrap(),
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    fn strs(v: &[String]) -> Vec<&str> {
+        v.iter().map(String::as_str).collect()
+    }
+    let o = cempack(&strs(&args(&whole)));
+    assert!(o.status.success(), "{}", stderr(&o));
+    let checkpoints = || -> Vec<std::path::PathBuf> {
+        std::fs::read_dir(pieces.join("runs"))
+            .map(|d| {
+                d.map(|e| e.unwrap().path())
+                    .filter(|p| p.to_string_lossy().ends_with(".ckpt.json"))
+                    .collect()
+            })
+            .unwrap_or_default()
+    };
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cempack"))
+        .args(args(&pieces))
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .unwrap();
+    let t0 = std::time::Instant::now();
+    'wait: loop {
+        for f in checkpoints() {
+            let at = std::fs::read(&f)
+                .ok()
+                .and_then(|t| cempack::pack::checkpoint::read(&t[..]).ok())
+                .map_or(0, |c| c.iteration);
+            if at > 20 {
+                break 'wait;
+            }
+        }
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the reproduction ended before it was killed"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no checkpoint after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let o = cempack(&strs(&args(&pieces)));
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(
+        stderr(&o).contains("goes on from its checkpoint"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(
+        checkpoints().is_empty(),
+        "checkpoints are removed: {:?}",
+        checkpoints()
+    );
+    let rows = |out: &Path| -> Vec<Value> {
+        let v: Vec<Value> =
+            serde_json::from_slice(&std::fs::read(out.join("reproduce-paper.json")).unwrap())
+                .unwrap();
+        v.into_iter()
+            .map(|mut r| {
+                r["seconds"] = Value::Null;
+                r
+            })
+            .collect()
+    };
+    assert_eq!(rows(&pieces), rows(&whole));
+}
+
 #[test]
 fn reproduce_paper_resume_reuses_finished_runs_and_redoes_missing_ones() {
     let out = scratch("reproduce-resume");
