@@ -141,9 +141,9 @@ pub struct PackArgs {
     #[arg(long)]
     pub dry_run: bool,
     /// Keep the run's state in FILE (formats/checkpoint.md), written every
-    /// --checkpoint-every seconds and removed when the run ends; when FILE exists, go
-    /// on from it (it must be of this run: same options and engine). An interrupted
-    /// run started again with the same command gives the same bed.
+    /// --checkpoint-every seconds and removed once the outputs are written; when FILE
+    /// exists, go on from it (it must be of this run: same options and engine). An
+    /// interrupted run started again with the same command gives the same bed.
     #[arg(long, value_name = "FILE")]
     pub checkpoint: Option<PathBuf>,
     /// Wall seconds between two checkpoints.
@@ -371,12 +371,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
     }
     let params = params_of(&a, threads);
     params.validate()?;
-    if !(a.checkpoint_every.is_finite() && a.checkpoint_every >= 0.0) {
-        bail!(
-            "--checkpoint-every must be a number of seconds, 0 or more (got {})",
-            a.checkpoint_every
-        );
-    }
+    let every = cempack::pack::checkpoint::interval(a.checkpoint_every)?;
     std::fs::create_dir_all(&a.out)
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     if let Some(file) = &a.checkpoint {
@@ -387,7 +382,6 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         None => (cempack::pack::run(&params, &spec, &bar), None, 0.0),
         Some(file) => {
             let t0 = Instant::now();
-            let every = std::time::Duration::from_secs_f64(a.checkpoint_every);
             match cempack::pack::checkpoint::run(&params, &spec, &bar, file, every, true) {
                 Ok(d) => {
                     let earlier = (d.seconds - t0.elapsed().as_secs_f64()).max(0.0);
@@ -449,6 +443,10 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
         writeln!(w)?;
         Ok(())
     })?;
+    // Every output is written: the run's checkpoint is no longer needed.
+    if let Some(file) = &a.checkpoint {
+        cempack::pack::checkpoint::remove(file)?;
+    }
     if !a.quiet {
         let m = &result.measures;
         eprintln!(

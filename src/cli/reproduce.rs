@@ -355,7 +355,7 @@ fn execute(
     ck: &std::path::Path,
     every: std::time::Duration,
     resume: bool,
-) -> anyhow::Result<Vec<Row>> {
+) -> anyhow::Result<(Vec<Row>, Option<u64>)> {
     let done = pack::checkpoint::run(
         &run.params,
         &run.spec,
@@ -365,7 +365,7 @@ fn execute(
         resume,
     )
     .with_context(|| format!("{} {}", run.study, run.case))?;
-    let (r, secs) = (done.result, done.seconds);
+    let (r, secs, resumed) = (done.result, done.seconds, done.resumed_from);
     let m = &r.measures;
     let stop = match r.stop_reason {
         pack::StopReason::Settled => "Settled",
@@ -444,7 +444,7 @@ fn execute(
             seconds: 0.0,
         });
     }
-    Ok(rows)
+    Ok((rows, resumed))
 }
 
 /// The Fig. 7 rows summarised per cof over the seeds (empty with one seed): mean and
@@ -519,7 +519,7 @@ fn run_file(out: &std::path::Path, run: &RunSpec) -> PathBuf {
 }
 
 /// The checkpoint of an unfinished run beside its run file: `runs/<key>.ckpt.json`
-/// (`formats/checkpoint.md`), removed when the run finishes.
+/// (`formats/checkpoint.md`), removed once the run file is written.
 fn checkpoint_file(run_file: &std::path::Path) -> PathBuf {
     run_file.with_extension("ckpt.json")
 }
@@ -572,7 +572,15 @@ impl RunFile {
 }
 
 /// The rows of a run, and whether they were read from its run file.
-type RunRows = anyhow::Result<(Vec<Row>, bool)>;
+type RunRows = anyhow::Result<(Vec<Row>, Source)>;
+
+/// Where the rows of a run come from.
+enum Source {
+    /// Its run file (`--resume`).
+    Loaded,
+    /// The run, from the start or from the checkpoint of this iteration.
+    Ran { resumed_from: Option<u64> },
+}
 
 /// The rows of `run`: `earlier` (read from its run file by `--resume`) when given, else
 /// computed and written to `file`.
@@ -583,9 +591,9 @@ fn rows_of(
     a: &ReproduceArgs,
 ) -> RunRows {
     if let Some(rows) = earlier {
-        return Ok((rows, true));
+        return Ok((rows, Source::Loaded));
     }
-    let every = std::time::Duration::from_secs_f64(a.checkpoint_every);
+    let every = pack::checkpoint::interval(a.checkpoint_every)?;
     let ck = checkpoint_file(file);
     if a.resume && !a.quiet && ck.exists() {
         eprintln!(
@@ -595,14 +603,16 @@ fn rows_of(
             ck.display()
         );
     }
-    let rows = execute(run, &ck, every, a.resume)?;
+    let (rows, resumed_from) = execute(run, &ck, every, a.resume)?;
     let stored = RunFile::new(rows);
     cempack::io::atomic::write_file(file, |w| {
         serde_json::to_writer_pretty(&mut *w, &stored)
             .map_err(|e| cempack::Error::invalid("reproduce-paper", e.to_string()))?;
         Ok(())
     })?;
-    Ok((stored.rows, false))
+    // The run file is written: the checkpoint is no longer needed.
+    pack::checkpoint::remove(&ck)?;
+    Ok((stored.rows, Source::Ran { resumed_from }))
 }
 
 fn fmt_opt(v: Option<f64>, digits: usize) -> String {
@@ -621,11 +631,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         s.window = w;
     }
     s.measure = a.stop_on.measure();
-    anyhow::ensure!(
-        a.checkpoint_every.is_finite() && a.checkpoint_every >= 0.0,
-        "--checkpoint-every must be a number of seconds, 0 or more (got {})",
-        a.checkpoint_every
-    );
+    pack::checkpoint::interval(a.checkpoint_every)?;
     let runs = plan(&s, a.seed, &a.studies)?;
     std::fs::create_dir_all(a.out.join("runs"))
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
@@ -668,13 +674,18 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
                 let out = rows_of(r, &run_file(&a.out, r), before, &a);
                 let n = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
                 if !a.quiet {
-                    let how = match &out {
-                        Ok((_, true)) => "loaded",
-                        Ok((_, false)) => "done",
-                        Err(_) => "failed",
+                    let (how, from) = match &out {
+                        Ok((_, Source::Loaded)) => ("loaded", String::new()),
+                        Ok((_, Source::Ran { resumed_from })) => (
+                            "done",
+                            resumed_from.map_or(String::new(), |i| {
+                                format!(", resumed from its checkpoint at iteration {i}")
+                            }),
+                        ),
+                        Err(_) => ("failed", String::new()),
                     };
                     eprintln!(
-                        "reproduce-paper: {n}/{} {how} ({} {}), {:.0} s",
+                        "reproduce-paper: {n}/{} {how} ({} {}), {:.0} s{from}",
                         runs.len(),
                         r.study,
                         r.case,
@@ -689,8 +700,8 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     let mut rows = Vec::new();
     let mut loaded = 0;
     for (_, r) in results {
-        let (r, was_loaded) = r?;
-        loaded += was_loaded as usize;
+        let (r, source) = r?;
+        loaded += matches!(source, Source::Loaded) as usize;
         rows.extend(r);
     }
     let order = [

@@ -134,10 +134,11 @@ pub fn read<R: Read>(r: R) -> Result<Checkpoint> {
     }
     let version = v.get("version").and_then(|f| f.as_u64());
     if version != Some(VERSION as u64) {
+        let got = version.map_or("missing".to_string(), |n| n.to_string());
         return Err(Error::parse(
             0,
             "version",
-            format!("{version:?}: this build reads version {VERSION}"),
+            format!("{got}: this build reads version {VERSION}"),
         ));
     }
     serde_json::from_value(v).map_err(|e| Error::parse(0, "checkpoint", e.to_string()))
@@ -156,9 +157,13 @@ pub struct Checkpointed {
 
 /// [`super::run`] with a checkpoint file: when `resume` is set and `file` exists, the
 /// run goes on from it (a checkpoint of another run, engine or format is an error
-/// that names the file); the state is written to `file` every `every` of wall time
-/// (atomically: an interruption leaves the last complete checkpoint) and the file is
-/// removed when the run ends. The bed is the one [`super::run`] gives, byte for byte.
+/// that names the file); the state is written to `file` after the first iteration
+/// that ends `every` or more after the run started or after the last checkpoint
+/// (atomically and synced: an interruption leaves the last complete checkpoint). The
+/// file is left in place: the caller removes it ([`remove`]) once the outputs of the
+/// run are written, so that no interruption loses the run. The bed is the one
+/// [`super::run`] gives, byte for byte. (`rsa` mode has no iterations, hence no
+/// checkpoint.)
 ///
 /// ```
 /// use cempack::pack::{checkpoint, BedSpec, GrainClass, PackParams};
@@ -173,6 +178,9 @@ pub struct Checkpointed {
 /// let every = std::time::Duration::ZERO;
 /// let r = checkpoint::run(&params, &spec, &cempack::progress::Silent, &file, every, true).unwrap();
 /// assert_eq!((r.result.iterations, r.resumed_from), (30, None));
+/// assert!(file.exists());
+/// // ... write the outputs of the run, then:
+/// checkpoint::remove(&file).unwrap();
 /// assert!(!file.exists());
 /// # std::fs::remove_dir_all(&dir).unwrap();
 /// ```
@@ -190,7 +198,12 @@ pub fn run(
         let f = std::fs::File::open(file).map_err(|e| Error::io(file, e))?;
         let ck = read(std::io::BufReader::new(f)).map_err(|e| e.in_file(file))?;
         let bed = Bed::restore(params, spec, &ck).map_err(|e| match e {
-            Error::Invalid { message, .. } => Error::parse(0, "checkpoint", message).in_file(file),
+            Error::Invalid { field, message } if field == "checkpoint" => Error::parse(
+                0,
+                "checkpoint",
+                format!("{message}; delete the file to start the run afresh"),
+            )
+            .in_file(file),
             other => other,
         })?;
         (bed, ck.seconds, Some(ck.iteration))
@@ -203,17 +216,48 @@ pub fn run(
             return Ok(());
         }
         let ck = b.checkpoint(before + t0.elapsed().as_secs_f64());
-        crate::io::atomic::write_file(file, |w| write(&mut *w, &ck))?;
+        crate::io::atomic::write_file_synced(file, |w| write(&mut *w, &ck))?;
         last = std::time::Instant::now();
         Ok::<(), Error>(())
     })?;
     let result = bed.finish();
-    if file.exists() {
-        std::fs::remove_file(file).map_err(|e| Error::io(file, e))?;
-    }
     Ok(Checkpointed {
         result,
         resumed_from,
         seconds: before + t0.elapsed().as_secs_f64(),
+    })
+}
+
+/// Remove the checkpoint `file` of a run whose outputs are written (nothing to do when
+/// there is none).
+///
+/// ```
+/// let f = std::env::temp_dir().join(format!("cempack-doc-rm-{}.json", std::process::id()));
+/// std::fs::write(&f, "{}").unwrap();
+/// cempack::pack::checkpoint::remove(&f).unwrap();
+/// cempack::pack::checkpoint::remove(&f).unwrap();
+/// assert!(!f.exists());
+/// ```
+pub fn remove(file: &std::path::Path) -> Result<()> {
+    match std::fs::remove_file(file) {
+        Err(e) if e.kind() != std::io::ErrorKind::NotFound => Err(Error::io(file, e)),
+        _ => Ok(()),
+    }
+}
+
+/// The interval of `--checkpoint-every SECONDS`: an error for a negative, infinite or
+/// too large number.
+///
+/// ```
+/// use cempack::pack::checkpoint::interval;
+/// assert_eq!(interval(300.0).unwrap().as_secs(), 300);
+/// assert!(interval(-1.0).is_err() && interval(1e30).is_err() && interval(f64::NAN).is_err());
+/// ```
+pub fn interval(seconds: f64) -> Result<std::time::Duration> {
+    std::time::Duration::try_from_secs_f64(seconds).map_err(|_| {
+        Error::invalid(
+            "checkpoint-every",
+            format!("{seconds} is not a number of seconds from 0 to 1e18"),
+        )
     })
 }

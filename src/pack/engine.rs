@@ -532,7 +532,7 @@ impl Bed {
         let engine = crate::calibrate::engine_id();
         if ck.engine != engine {
             return Err(bad(format!(
-                "written by {}, this build is {engine}: start the run again",
+                "written by {}, this build is {engine}",
                 ck.engine
             )));
         }
@@ -560,13 +560,28 @@ impl Bed {
             let p = [g[1], g[2], g[3]];
             if !inside(p[0], bed.dims[0])
                 || !inside(p[1], bed.dims[1])
-                || !inside(p[2] + sh.lo[2] as i64, bed.dims[2])
-                || !inside(p[2] + sh.hi[2] as i64, bed.dims[2])
+                || !inside(p[2].saturating_add(sh.lo[2] as i64), bed.dims[2])
+                || !inside(p[2].saturating_add(sh.hi[2] as i64), bed.dims[2])
             {
                 return Err(bad(format!("grain {k} at {p:?} is outside the box")));
             }
+            let p = p.map(|v| v as i32);
+            // Against the grains already in (the grid and the pair cache: memory of
+            // the bed, not of the box).
+            let mut nb = Vec::new();
+            bed.gather(Lists::All, s, p, 0, &mut nb, None);
+            for &(j, d) in &nb {
+                let sj = bed.shape_of[j as usize];
+                if bed
+                    .cache
+                    .get(s, sj, d)
+                    .is_some_and(|e| e.mask & REST_BIT != 0)
+                {
+                    return Err(bad(format!("grains {j} and {k} overlap")));
+                }
+            }
             seen[s] += 1;
-            bed.push_grain(s, p.map(|v| v as i32));
+            bed.push_grain(s, p);
         }
         if seen != counts {
             return Err(bad(format!(
@@ -608,7 +623,6 @@ impl Bed {
             )));
         }
         bed.ready();
-        bed.check_no_overlap().map_err(bad)?;
         Ok(bed)
     }
 

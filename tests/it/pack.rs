@@ -189,6 +189,9 @@ fn run_restored_from_checkpoints_gives_the_uninterrupted_bed() {
                 },
             );
             assert_eq!(r, Err(at), "{classes:?}: the run stopped before {at}");
+            if piece == 0 {
+                assert!(bed.falling_count() > 0, "no grain in free fall at {at}");
+            }
             let mut file = Vec::new();
             pack::checkpoint::write(&mut file, &bed.checkpoint(at as f64)).unwrap();
             let ck = pack::checkpoint::read(&file[..]).unwrap();
@@ -251,6 +254,15 @@ fn restore_refuses_a_checkpoint_of_another_run_or_a_damaged_one() {
     e.grains[1] = e.grains[0];
     assert!(refused(&p, &s, &e).contains("overlap"));
     let mut e = ck.clone();
+    e.grains[2][0] = 1;
+    assert!(refused(&p, &s, &e).contains("grain 2: no size class 1"));
+    let mut e = ck.clone();
+    e.grains[3][1] = 24;
+    assert!(refused(&p, &s, &e).contains("grain 3 at"));
+    let mut e = ck.clone();
+    e.grains[3][3] = i64::MAX;
+    assert!(refused(&p, &s, &e).contains("outside the box"));
+    let mut e = ck.clone();
     e.history.pop();
     assert!(refused(&p, &s, &e).contains("4 history rows for 5 iterations"));
     let mut text = Vec::new();
@@ -262,9 +274,13 @@ fn restore_refuses_a_checkpoint_of_another_run_or_a_damaged_one() {
         .unwrap_err()
         .to_string();
     assert!(
-        err.contains("version") && err.contains("reads version 1"),
+        err.contains("version: 9: this build reads version 1"),
         "{err}"
     );
+    let err = pack::checkpoint::read(&b"{\"format\":\"cempack-checkpoint\",\"vers"[..])
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("checkpoint"), "a truncated file: {err}");
 }
 
 /// `cempack pack --checkpoint`: a run killed in the middle and started again with the
@@ -334,6 +350,24 @@ fn pack_killed_and_started_again_goes_on_from_its_checkpoint() {
     child.kill().unwrap();
     child.wait().unwrap();
     assert!(!b.join("bed.json").exists());
+    // The checkpoint of this run is refused by a run with other options, naming it.
+    let other_ck = dir.join("other.ckpt.json");
+    std::fs::copy(&ck, &other_ck).unwrap();
+    let mut other = run(
+        &dir.join("other"),
+        &["--checkpoint", other_ck.to_str().unwrap()],
+    );
+    let k = other.iter().position(|a| a == "--cof").unwrap();
+    other[k + 1] = "0.4".into();
+    let o = cempack(&other.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    let e = stderr(&o);
+    assert!(
+        e.contains("other.ckpt.json")
+            && e.contains("of another run")
+            && e.contains("delete the file"),
+        "{e}"
+    );
     let o = cempack(&pieces.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!ck.exists(), "the checkpoint is removed when the run ends");
@@ -350,11 +384,23 @@ fn pack_killed_and_started_again_goes_on_from_its_checkpoint() {
     assert!(whole.get("resumed_from_iteration").is_none());
     assert_eq!(json["iterations"], whole["iterations"]);
     assert_eq!(json["moves"], whole["moves"]);
-    // A checkpoint of other options is refused, naming the file.
+    // A file that is no checkpoint is refused, naming it.
     std::fs::copy(dir.join("pieces").join("bed.json"), &ck).unwrap();
     let o = cempack(&pieces.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("bed.ckpt.json"), "{}", stderr(&o));
+    let e = stderr(&o);
+    assert!(
+        e.contains("bed.ckpt.json") && e.contains("not a cempack checkpoint"),
+        "{e}"
+    );
+    // --checkpoint-every out of range.
+    let bad = run(
+        &b,
+        &["--checkpoint", "x.json", "--checkpoint-every", "1e30"],
+    );
+    let o = cempack(&bad.iter().map(String::as_str).collect::<Vec<_>>());
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("checkpoint-every"), "{}", stderr(&o));
 }
 
 /// Particles, iterations and moves of a contact-mode bed run on `threads` workers.

@@ -512,11 +512,16 @@ fn reproduce_paper_resume_goes_on_from_the_checkpoint_of_a_run_in_progress() {
     child.wait().unwrap();
     let o = cempack(&strs(&args(&pieces)));
     assert!(o.status.success(), "{}", stderr(&o));
-    assert!(
-        stderr(&o).contains("goes on from its checkpoint"),
-        "{}",
-        stderr(&o)
-    );
+    // The run went on from a checkpoint past iteration 20 (said after the run, from
+    // what the engine restored).
+    let e = stderr(&o);
+    let from: u64 = e
+        .split("resumed from its checkpoint at iteration ")
+        .nth(1)
+        .and_then(|t| t.split(|c: char| !c.is_ascii_digit()).next())
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("no resumed run: {e}"));
+    assert!(from > 20, "{e}");
     assert!(
         checkpoints().is_empty(),
         "checkpoints are removed: {:?}",
