@@ -3,7 +3,7 @@
 //! An entry is computed from the two shapes' columns the first time a pair of those
 //! shapes is seen at that offset, and kept. Small shape pairs use a dense table over
 //! the offsets at which they can interact; larger pairs (polydisperse beds with grains
-//! up to 74 voxels) a hash map holding only the offsets that actually occurred, so the
+//! up to 74 voxels) a hash map (`OffsetMap`) holding only the offsets that actually occurred, so the
 //! memory grows with what the bed does, not with the square of the largest grain.
 
 use super::shape::{compute_pair, PairEntry, Shape};
@@ -22,7 +22,80 @@ enum Store {
     /// distinct entries (a Fig. 9 bed 744 512 after 1 500 iterations), and those
     /// beyond were kept in a hash map whose look-ups cost 10 % of such runs.
     Dense(Vec<u32>),
-    Sparse(FxHashMap<u32, PairEntry>),
+    Sparse(OffsetMap),
+}
+
+/// The entries of a large pair by offset index: open addressing with linear probing,
+/// key and entry side by side in one slot (20 bytes), so that a look-up costs one
+/// cache miss, where a general hash map (control bytes apart from the slots) cost two:
+/// these look-ups were 31 % of a full-size Fig. 9 bed in its settling.
+#[derive(Debug)]
+struct OffsetMap {
+    /// `(offset index, entry)`, `EMPTY` as the index of a free slot.
+    slots: Vec<(u32, PairEntry)>,
+    len: usize,
+    /// log2 of the slot count.
+    bits: u32,
+}
+
+impl OffsetMap {
+    const EMPTY: u32 = u32::MAX;
+
+    fn new() -> Self {
+        let bits = 8;
+        OffsetMap {
+            slots: vec![(Self::EMPTY, PairEntry::default()); 1 << bits],
+            len: 0,
+            bits,
+        }
+    }
+
+    /// Fibonacci hashing: the top `bits` bits of the key times 2^64 / phi.
+    #[inline(always)]
+    fn home(&self, key: u32) -> usize {
+        ((key as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15) >> (64 - self.bits)) as usize
+    }
+
+    #[inline(always)]
+    fn get(&self, key: u32) -> Option<PairEntry> {
+        let mask = self.slots.len() - 1;
+        let mut h = self.home(key);
+        loop {
+            let (k, e) = self.slots[h];
+            if k == key {
+                return Some(e);
+            }
+            if k == Self::EMPTY {
+                return None;
+            }
+            h = (h + 1) & mask;
+        }
+    }
+
+    /// Insert an entry for a key that is not in the map.
+    fn insert(&mut self, key: u32, e: PairEntry) {
+        debug_assert!(key != Self::EMPTY && self.get(key).is_none());
+        if 4 * (self.len + 1) > 3 * self.slots.len() {
+            let old = std::mem::replace(
+                &mut self.slots,
+                vec![(Self::EMPTY, PairEntry::default()); 2 << self.bits],
+            );
+            self.bits += 1;
+            self.len = 0;
+            for (k, v) in old {
+                if k != Self::EMPTY {
+                    self.insert(k, v);
+                }
+            }
+        }
+        let mask = self.slots.len() - 1;
+        let mut h = self.home(key);
+        while self.slots[h].0 != Self::EMPTY {
+            h = (h + 1) & mask;
+        }
+        self.slots[h] = (key, e);
+        self.len += 1;
+    }
 }
 
 #[derive(Debug)]
@@ -119,7 +192,7 @@ impl PairCache {
                 1 => Some(Some(PairEntry::default())),
                 k => Some(Some(self.entries[k as usize - 2])),
             },
-            Store::Sparse(m) => m.get(&(idx as u32)).map(|e| Some(*e)),
+            Store::Sparse(m) => m.get(idx as u32).map(Some),
         }
     }
 
@@ -173,8 +246,8 @@ impl PairCache {
                 Some(e)
             }
             Store::Sparse(m) => {
-                if let Some(e) = m.get(&(idx as u32)) {
-                    return Some(*e);
+                if let Some(e) = m.get(idx as u32) {
+                    return Some(e);
                 }
                 let e = compute_pair(&self.shapes[a], &self.shapes[b], d);
                 m.insert(idx as u32, e);
@@ -192,8 +265,47 @@ impl PairCache {
             self.dense_used += cells;
             Store::Dense(vec![0u32; cells])
         } else {
-            Store::Sparse(FxHashMap::default())
+            Store::Sparse(OffsetMap::new())
         };
         Table { lo, dims, store }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The offset map finds what a reference map holds, through its growths, for keys
+    /// that collide in the low and the high bits.
+    #[test]
+    fn offset_map_agrees_with_a_hash_map() {
+        let mut m = OffsetMap::new();
+        let mut reference = std::collections::HashMap::new();
+        let mut x = 12345u32;
+        for k in 0..20_000u32 {
+            x = x.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            let key = match k % 3 {
+                0 => x >> 4,
+                1 => k << 12,
+                _ => k,
+            };
+            if reference.contains_key(&key) {
+                continue;
+            }
+            let e = PairEntry {
+                mask: key,
+                area: [k as u16; 6],
+            };
+            m.insert(key, e);
+            reference.insert(key, e);
+        }
+        assert_eq!(m.len, reference.len());
+        assert!(4 * m.len <= 3 * m.slots.len());
+        for (&key, &e) in &reference {
+            assert_eq!(m.get(key), Some(e));
+        }
+        for key in [1u32 << 31, 7, 99_999_999] {
+            assert_eq!(m.get(key), reference.get(&key).copied());
+        }
     }
 }
