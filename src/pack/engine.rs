@@ -434,27 +434,47 @@ impl Bed {
                     format!("grain {k} crosses a wall"),
                 ));
             }
-            nb.clear();
-            bed.gather(Lists::All, s, p, 0, &mut nb, None);
-            for &(j, d) in &nb {
-                if bed
-                    .cache
-                    .get(s, bed.shape_of[j as usize], d)
-                    .is_some_and(|e| e.mask & REST_BIT != 0)
-                {
-                    return Err(Error::invalid(
-                        "grains",
-                        format!("grains {j} and {k} overlap"),
-                    ));
-                }
+            if let Some(j) = bed.overlapped_by(s, p, &mut nb) {
+                return Err(Error::invalid(
+                    "grains",
+                    format!("grains {j} and {k} overlap"),
+                ));
             }
             bed.push_grain(s, p);
         }
-        bed.classes = bed
+        bed.all_placed(&counts);
+        bed.ready();
+        Ok(bed)
+    }
+
+    /// A grain already in the bed that a grain of shape `s` at `p` would overlap
+    /// (found with the cell grid and the pair tables: memory of the bed, not the box).
+    fn overlapped_by(
+        &mut self,
+        s: usize,
+        p: [i32; 3],
+        nb: &mut Vec<(u32, [i32; 3])>,
+    ) -> Option<u32> {
+        nb.clear();
+        self.gather(Lists::All, s, p, 0, nb, None);
+        nb.iter()
+            .copied()
+            .find(|&(j, d)| {
+                self.cache
+                    .get(s, self.shape_of[j as usize], d)
+                    .is_some_and(|e| e.mask & REST_BIT != 0)
+            })
+            .map(|(j, _)| j)
+    }
+
+    /// Per-class counts of a bed in which every requested grain (`counts`, per shape)
+    /// is placed.
+    fn all_placed(&mut self, counts: &[usize]) {
+        self.classes = self
             .cache
             .shapes
             .iter()
-            .zip(&counts)
+            .zip(counts)
             .map(|(sh, &c)| ClassCount {
                 diameter: sh.diameter,
                 size: sh.size,
@@ -463,8 +483,6 @@ impl Bed {
                 placed: c,
             })
             .collect();
-        bed.ready();
-        Ok(bed)
     }
 
     /// The state of the bed between two iterations, for [`Bed::restore`]; `seconds`:
@@ -550,6 +568,7 @@ impl Bed {
             )));
         }
         let mut seen = vec![0usize; counts.len()];
+        let mut nb = Vec::new();
         for (k, g) in ck.grains.iter().enumerate() {
             let s = usize::try_from(g[0])
                 .ok()
@@ -566,19 +585,8 @@ impl Bed {
                 return Err(bad(format!("grain {k} at {p:?} is outside the box")));
             }
             let p = p.map(|v| v as i32);
-            // Against the grains already in (the grid and the pair cache: memory of
-            // the bed, not of the box).
-            let mut nb = Vec::new();
-            bed.gather(Lists::All, s, p, 0, &mut nb, None);
-            for &(j, d) in &nb {
-                let sj = bed.shape_of[j as usize];
-                if bed
-                    .cache
-                    .get(s, sj, d)
-                    .is_some_and(|e| e.mask & REST_BIT != 0)
-                {
-                    return Err(bad(format!("grains {j} and {k} overlap")));
-                }
+            if let Some(j) = bed.overlapped_by(s, p, &mut nb) {
+                return Err(bad(format!("grains {j} and {k} overlap")));
             }
             seen[s] += 1;
             bed.push_grain(s, p);
@@ -588,19 +596,7 @@ impl Bed {
                 "grains per class {seen:?}, the bed {counts:?}"
             )));
         }
-        bed.classes = bed
-            .cache
-            .shapes
-            .iter()
-            .zip(&counts)
-            .map(|(sh, &c)| ClassCount {
-                diameter: sh.diameter,
-                size: sh.size,
-                voxels_each: sh.volume,
-                requested: c,
-                placed: c,
-            })
-            .collect();
+        bed.all_placed(&counts);
         bed.t = ck.iteration;
         bed.moves = ck.moves;
         bed.history = ck

@@ -43,3 +43,31 @@ pub fn sha256(bytes: &[u8]) -> String {
     let d = sha2::Sha256::digest(bytes);
     d.iter().map(|b| format!("{b:02x}")).collect()
 }
+
+/// Start `cempack` with `args`, and kill it as soon as one of the checkpoint files
+/// that `checkpoints()` lists is past iteration `past` (fails when the process ends
+/// first, or after 300 s).
+pub fn kill_past_checkpoint(args: &[String], checkpoints: impl Fn() -> Vec<PathBuf>, past: u64) {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_cempack"))
+        .args(args)
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start cempack");
+    let t0 = std::time::Instant::now();
+    let at = |f: &PathBuf| {
+        std::fs::read(f)
+            .ok()
+            .and_then(|t| cempack::pack::checkpoint::read(&t[..]).ok())
+            .map_or(0, |c| c.iteration)
+    };
+    while !checkpoints().iter().any(|f| at(f) > past) {
+        assert!(
+            child.try_wait().unwrap().is_none(),
+            "the run ended before it was killed"
+        );
+        assert!(t0.elapsed().as_secs() < 300, "no checkpoint after 300 s");
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+}

@@ -1,7 +1,7 @@
 //! The packing engine: no overlap, mode and friction ordering, free fall, periodic
 //! wrap, exactness of the free-fall skip, determinism, the CLI.
 
-use crate::common::{cempack, scratch, stderr};
+use crate::common::{cempack, kill_past_checkpoint, scratch, stderr};
 use cempack::grain::Digitisation;
 use cempack::pack::{self, Bed, BedSpec, GrainClass, Mode, PackParams};
 use cempack::particle::Particle;
@@ -326,29 +326,8 @@ fn pack_killed_and_started_again_goes_on_from_its_checkpoint() {
             "0",
         ],
     );
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cempack"))
-        .args(&pieces)
-        .spawn()
-        .unwrap();
-    // Kill it once its checkpoint is past iteration 50 (written after every iteration).
-    let t0 = std::time::Instant::now();
-    loop {
-        let at = std::fs::read(&ck)
-            .ok()
-            .and_then(|t| pack::checkpoint::read(&t[..]).ok())
-            .map_or(0, |c| c.iteration);
-        if at > 50 {
-            break;
-        }
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the run ended before it was killed"
-        );
-        assert!(t0.elapsed().as_secs() < 300, "no checkpoint after 300 s");
-        std::thread::sleep(std::time::Duration::from_millis(5));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    // Killed once its checkpoint (written after every iteration) is past iteration 50.
+    kill_past_checkpoint(&pieces, || vec![ck.clone()], 50);
     assert!(!b.join("bed.json").exists());
     // The checkpoint of this run is refused by a run with other options, naming it.
     let other_ck = dir.join("other.ckpt.json");

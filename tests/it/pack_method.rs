@@ -1,7 +1,7 @@
 //! `generate --method pack|auto`: a target reached through the calibrated cof, the box
 //! cut from the bulk of a packed bed, the fines added by RSA, every fall-back and error.
 
-use crate::common::{cempack, fixture, scratch, stderr};
+use crate::common::{cempack, fixture, kill_past_checkpoint, scratch, stderr};
 use serde_json::Value;
 use std::path::Path;
 
@@ -485,31 +485,7 @@ fn reproduce_paper_resume_goes_on_from_the_checkpoint_of_a_run_in_progress() {
             })
             .unwrap_or_default()
     };
-    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cempack"))
-        .args(args(&pieces))
-        .stderr(std::process::Stdio::null())
-        .spawn()
-        .unwrap();
-    let t0 = std::time::Instant::now();
-    'wait: loop {
-        for f in checkpoints() {
-            let at = std::fs::read(&f)
-                .ok()
-                .and_then(|t| cempack::pack::checkpoint::read(&t[..]).ok())
-                .map_or(0, |c| c.iteration);
-            if at > 20 {
-                break 'wait;
-            }
-        }
-        assert!(
-            child.try_wait().unwrap().is_none(),
-            "the reproduction ended before it was killed"
-        );
-        assert!(t0.elapsed().as_secs() < 300, "no checkpoint after 300 s");
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    child.kill().unwrap();
-    child.wait().unwrap();
+    kill_past_checkpoint(&args(&pieces), checkpoints, 20);
     let o = cempack(&strs(&args(&pieces)));
     assert!(o.status.success(), "{}", stderr(&o));
     // The run went on from a checkpoint past iteration 20 (said after the run, from
