@@ -320,6 +320,19 @@ fn for_candidates(
     Some(())
 }
 
+/// The four pair entries that decide whether two falling bodies are compatible
+/// co-fallers (`j` of shape `sj` at `d` from `i` of shape `si`; see
+/// [`Bed::cofall_ok_ro`]): `j` at `d` and `d - z` from `i`, `i` at `-d` and `-d - z`
+/// from `j`.
+fn cofall_entries(si: usize, sj: usize, d: [i32; 3]) -> [(usize, usize, [i32; 3]); 4] {
+    [
+        (si, sj, d),
+        (si, sj, [d[0], d[1], d[2] - 1]),
+        (sj, si, [-d[0], -d[1], -d[2]]),
+        (sj, si, [-d[0], -d[1], -d[2] - 1]),
+    ]
+}
+
 /// `|2 v|^2` for the centre offset `v` of a body at reference offset `d` with the
 /// doubled centre shift `off` of [`touch_bounds`] (compared with its bounds).
 #[inline(always)]
@@ -1695,20 +1708,9 @@ impl Bed {
     /// moves first: at `i`'s turn `j` is at `d` or `d - z`, at `j`'s turn `i` is at `-d`
     /// or `-d - z`, and none of these four masks holds a `DISTURB` bit. (Both move `-z`
     /// every iteration, so `d` is the same at every iteration start.)
-    fn cofall_ok(&mut self, si: usize, sj: usize, d: [i32; 3]) -> bool {
-        if static_clear(&self.cache.shapes[si], &self.cache.shapes[sj], d) {
-            return true;
-        }
-        let m = |e: Option<PairEntry>| e.map_or(0, |e| e.mask);
-        let m1 = m(self.cache.get(si, sj, d));
-        let m2 = m(self.cache.get(si, sj, [d[0], d[1], d[2] - 1]));
-        let m3 = m(self.cache.get(sj, si, [-d[0], -d[1], -d[2]]));
-        let m4 = m(self.cache.get(sj, si, [-d[0], -d[1], -d[2] - 1]));
-        (m1 | m2 | m3 | m4) & (DISTURB | REST_BIT) == 0
-    }
-
-    /// [`Bed::cofall_ok`] without filling the pair cache: when an entry it needs is
-    /// missing, the pair goes to `missing` and the answer is `fallback`.
+    /// The pair cache is read, not filled: when an entry this needs is missing, the
+    /// pair goes to `missing` and the answer is `fallback` ([`Bed::horizon`] fills the
+    /// entries of [`cofall_entries`] and asks again).
     fn cofall_ok_ro(
         &self,
         si: usize,
@@ -1720,14 +1722,8 @@ impl Bed {
         if static_clear(&self.cache.shapes[si], &self.cache.shapes[sj], d) {
             return true;
         }
-        let ds = [
-            (si, sj, d),
-            (si, sj, [d[0], d[1], d[2] - 1]),
-            (sj, si, [-d[0], -d[1], -d[2]]),
-            (sj, si, [-d[0], -d[1], -d[2] - 1]),
-        ];
         let mut mask = 0;
-        for (a, b, o) in ds {
+        for (a, b, o) in cofall_entries(si, sj, d) {
             match self.cache.peek(a, b, o) {
                 Some(e) => mask |= e.map_or(0, |e| e.mask),
                 None => {
@@ -1881,15 +1877,17 @@ impl Bed {
             }
             partners.truncate(start);
             for (si, sj, d) in missing.drain(..) {
-                self.cofall_ok(si, sj, d);
+                for (a, b, o) in cofall_entries(si, sj, d) {
+                    self.cache.get(a, b, o);
+                }
             }
         }
     }
 
     /// The search gaps of a horizon, narrow first: when the narrow search finds a
     /// horizon below its cap, every body beyond it is clear for at least the cap, more
-    /// than the horizon found (and is no partner that matters), so the wide search would find the same horizon and the
-    /// same partners below it. In a settled bed most candidates (grains dropping
+    /// than the horizon found (and is no partner that matters), so the wide search
+    /// would find the same horizon and the same partners below it. In a settled bed most candidates (grains dropping
     /// through the pores) end at the narrow search.
     #[inline]
     fn horizon_gaps(&self) -> impl Iterator<Item = i32> {
@@ -1931,7 +1929,7 @@ impl Bed {
     /// Candidates: falling particles whose horizon ends now, and quiet particles (last
     /// computed move `-z` with no disturbing contact) due for a try. Every candidate's
     /// horizon is bounded by the floor, by the active bodies near it (`pair_clear`) and
-    /// requires every falling body near it to be a compatible co-faller (`cofall_ok`).
+    /// requires every falling body near it to be a compatible co-faller (`cofall_ok_ro`).
     /// Candidates that are compatible co-fallers of each other are certified together:
     /// when one fails, the bound of the pair applies to the other, transitively (a
     /// falling candidate is a partner only within `INTERACT_GAP`). A falling particle
