@@ -21,8 +21,14 @@ pub fn scratch(name: &str) -> PathBuf {
 
 /// Run the `cempack` binary.
 pub fn cempack(args: &[&str]) -> Output {
+    cempack_env(args, &[])
+}
+
+/// Run the `cempack` binary with extra environment variables.
+pub fn cempack_env(args: &[&str], envs: &[(&str, &str)]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_cempack"))
         .args(args)
+        .envs(envs.iter().copied())
         // Tables calibrated on the fly go to the target dir, never to the user's cache.
         .env(
             "CEMPACK_CACHE",

@@ -1,7 +1,7 @@
 //! The packing engine: no overlap, mode and friction ordering, free fall, periodic
 //! wrap, exactness of the free-fall skip, determinism, the CLI.
 
-use crate::common::{cempack, kill_past_checkpoint, scratch, stderr};
+use crate::common::{cempack, cempack_env, kill_past_checkpoint, scratch, stderr};
 use cempack::grain::Digitisation;
 use cempack::pack::{self, Bed, BedSpec, GrainClass, Mode, PackParams};
 use cempack::particle::Particle;
@@ -457,6 +457,51 @@ fn periodic_wrap_in_x_and_y() {
     // A pair touching across the x boundary is a face contact.
     let mut c = Bed::from_grains(&p, &s, &[(3, [3, 10, 50]), (3, [26, 10, 50])]).unwrap();
     assert_eq!(c.contacts(), vec![(1, 1, 0), (1, 1, 0)]);
+}
+
+/// The binary starts itself again with glibc's huge-page tunable (`cli::huge_pages`):
+/// where memory sits must not change a bed, whether the tunable is added, turned off or
+/// joined to a user's own `GLIBC_TUNABLES`.
+#[test]
+fn huge_pages_do_not_change_the_bed() {
+    let envs: [&[(&str, &str)]; 3] = [
+        &[],
+        &[("CEMPACK_HUGE_PAGES", "0")],
+        &[("GLIBC_TUNABLES", "glibc.malloc.arena_max=2")],
+    ];
+    let mut beds = Vec::new();
+    for (i, env) in envs.iter().enumerate() {
+        let dir = scratch(&format!("pack-huge-pages-{i}"));
+        let o = cempack_env(
+            &[
+                "pack",
+                "--psd-model",
+                "lognormal",
+                "--median-um",
+                "6",
+                "--sigma",
+                "0.5",
+                "--box",
+                "30x30",
+                "--bed-height",
+                "30",
+                "--cof",
+                "0.3",
+                "--max-iterations",
+                "300",
+                "--no-image",
+                "--quiet",
+                "--out",
+                dir.to_str().unwrap(),
+            ],
+            env,
+        );
+        assert!(o.status.success(), "{env:?}: {}", stderr(&o));
+        beds.push(std::fs::read(dir.join("bed.particles.csv")).unwrap());
+    }
+    assert!(beds[0].len() > 1000, "a bed of some size");
+    assert_eq!(beds[0], beds[1], "with CEMPACK_HUGE_PAGES=0");
+    assert_eq!(beds[0], beds[2], "with a GLIBC_TUNABLES of the user's");
 }
 
 #[test]
