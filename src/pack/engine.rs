@@ -45,17 +45,25 @@ const LIST_GAP: i32 = INTERACT_GAP + 3 * SKIN;
 const SWEEP_LIST_GAP: i32 = INTERACT_GAP + 3 * SKIN + 2;
 
 /// One entry of a neighbour list: the other particle, its shape, and the periodic
-/// shift to add to the difference of the unwrapped positions.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+/// shift to add to the difference of the unwrapped positions; and a hint, `rev`, of
+/// where the other particle's list holds the entry back to this one (see
+/// `refresh_one`; `NO_REV` when unknown). The hint is checked before it is used and
+/// never decides what a list holds.
+#[derive(Debug, Clone, Copy)]
 struct Nb {
     j: u32,
-    shape: u32,
+    shape: u16,
+    rev: u16,
     sx: i32,
     sy: i32,
 }
 
+/// [`Nb::rev`] of an entry whose back entry's place is not known.
+const NO_REV: u16 = u16::MAX;
+
 impl Nb {
-    /// The four fields as one number: equal keys, equal entries.
+    /// The entry's identity (all fields but the hint) as one number: equal keys, the
+    /// same body at the same periodic shift.
     #[inline(always)]
     fn key(&self) -> u128 {
         (self.j as u128)
@@ -63,6 +71,12 @@ impl Nb {
             | (self.sx as u32 as u128) << 64
             | (self.sy as u32 as u128) << 96
     }
+}
+
+/// A list position as a [`Nb::rev`] hint.
+#[inline(always)]
+fn rev_of(q: usize) -> u16 {
+    u16::try_from(q).unwrap_or(NO_REV)
 }
 
 /// What one iteration did.
@@ -98,6 +112,15 @@ pub struct Bed {
     nbrs: Vec<Vec<Nb>>,
     /// Length of each list right after its last rebuild.
     nbr_base: Vec<usize>,
+    /// Scratch of `refresh_one`: the list it last replaced (its allocation is reused),
+    /// per particle the stamp of the last rebuild whose old list held it and its place
+    /// there, and per entry of the old and the new list.
+    spare_list: Vec<Nb>,
+    stamp: u32,
+    old_seen: Vec<u32>,
+    old_at: Vec<u32>,
+    kept: Vec<bool>,
+    found: Vec<u32>,
     pending: Vec<u32>,
     /// Per shape pair (a, b): twice the offset of b's centre from a's, and a bound on
     /// four times the squared centre distance of any two bodies whose masks can be
@@ -310,7 +333,7 @@ fn for_candidates(
         for nb in chunk {
             let d = listed_offset(nb, upos(nb.j as usize), up);
             let (off, bound, _) = touch[nb.shape as usize];
-            batch[n] = (nb.shape, d);
+            batch[n] = (nb.shape as u32, d);
             n += (centre_r2(d, off) <= bound) as usize;
         }
         for &(b, d) in &batch[..n] {
@@ -664,6 +687,8 @@ impl Bed {
         self.anchor = self.pos.clone();
         self.nbrs = vec![Vec::new(); n];
         self.nbr_base = vec![0; n];
+        self.old_seen = vec![0; n];
+        self.old_at = vec![0; n];
         for i in 0..n {
             self.refresh(i);
         }
@@ -678,15 +703,17 @@ impl Bed {
     /// falling stays within `SKIN` of the position of its last rebuild (it is rebuilt
     /// right after the move that takes it further), so since `T` the rebuilt one moved
     /// at most `SKIN` and the other at most `2 SKIN`; the gap of the pair at `T` was at
-    /// most `INTERACT_GAP + 3 SKIN = LIST_GAP`, so `T`'s query found it, and entries
-    /// leave a list only at its own rebuild. Several workers ([`Bed::sweep`]): lists
+    /// most `INTERACT_GAP + 3 SKIN = LIST_GAP`, so `T`'s query found it, and the lists
+    /// are symmetric (a rebuild enters the particle in the lists of the bodies it finds
+    /// and removes it from the lists of those it no longer finds), so `T` put the pair
+    /// in both. Several workers ([`Bed::sweep`]): lists
     /// are rebuilt after all moves of an iteration, so a particle is at most `SKIN + 1`
     /// from its list's place while the list is used, and at `T` the other was within
     /// `SKIN` of its own (every list further away is rebuilt in the same pass): the gap
     /// shrinks by at most `(SKIN + 1) + (2 SKIN + 1)`, hence `SWEEP_LIST_GAP`. A falling
     /// particle is not rebuilt while it falls (nothing active comes near it) and is
-    /// rebuilt when it stops. Lists may hold stale entries (bodies that moved away);
-    /// they cost a touch test. A list that grew much since its rebuild is rebuilt.
+    /// rebuilt when it stops. Lists may hold bodies that moved away since (they cost a
+    /// touch test). A list that grew much since its rebuild is rebuilt.
     fn refresh(&mut self, i: usize) {
         self.refresh_one(i);
         while let Some(j) = self.pending.pop() {
@@ -706,7 +733,8 @@ impl Bed {
         self.anchor[i] = self.upos[i];
         let s = self.shape_of[i];
         let p = self.pos[i];
-        let mut list = std::mem::take(&mut self.nbrs[i]);
+        let old = std::mem::take(&mut self.nbrs[i]);
+        let mut list = std::mem::take(&mut self.spare_list);
         list.clear();
         {
             let shapes = &self.cache.shapes;
@@ -724,34 +752,145 @@ impl Bed {
                     let uj = upos[r.id as usize];
                     list.push(Nb {
                         j: r.id,
-                        shape: r.shape,
+                        shape: r.shape as u16,
+                        rev: NO_REV,
                         sx: d[0] - (uj[0] - ui[0]),
                         sy: d[1] - (uj[1] - ui[1]),
                     });
                 }
             });
         }
+        // The lists are symmetric: `j` (at a shift) is in `i`'s list exactly when `i`
+        // (at the opposite shift) is in `j`'s. So the back entries of the old list are
+        // where its hints say (checked; else found by a scan), a new neighbour's list
+        // has no back entry and gets one without a scan, and a neighbour that left has
+        // its back entry removed. Old entries by particle: `old_at[j]` is the place of
+        // `j` in `old` (`MANY` for a particle listed at several periodic shifts, then
+        // looked for in `old` by key), valid when `old_seen[j]` is this rebuild's stamp.
+        const MANY: u32 = u32::MAX;
+        self.stamp = self.stamp.wrapping_add(1);
+        if self.stamp == 0 {
+            self.old_seen.fill(0);
+            self.stamp = 1;
+        }
+        let stamp = self.stamp;
+        for (o, nb) in old.iter().enumerate() {
+            let j = nb.j as usize;
+            if self.old_seen[j] == stamp {
+                self.old_at[j] = MANY;
+            } else {
+                self.old_seen[j] = stamp;
+                self.old_at[j] = o as u32;
+            }
+        }
+        let mut kept = std::mem::take(&mut self.kept);
+        kept.clear();
+        kept.resize(old.len(), false);
+        // For each new entry, its place in `old` (u32::MAX: new).
+        let mut found = std::mem::take(&mut self.found);
+        found.clear();
         for nb in &list {
+            let j = nb.j as usize;
+            let key = nb.key();
+            let o = if self.old_seen[j] != stamp {
+                None
+            } else if self.old_at[j] != MANY {
+                let o = self.old_at[j] as usize;
+                (old[o].key() == key).then_some(o)
+            } else {
+                old.iter().position(|e| e.key() == key)
+            };
+            if let Some(o) = o {
+                kept[o] = true;
+            }
+            found.push(o.map_or(u32::MAX, |o| o as u32));
+        }
+        // Neighbours that left: remove `i`'s back entry from their lists.
+        for (o, nb) in old.iter().enumerate() {
+            if !kept[o] {
+                let back = Nb {
+                    j: i as u32,
+                    shape: s as u16,
+                    rev: NO_REV,
+                    sx: -nb.sx,
+                    sy: -nb.sy,
+                };
+                self.remove_entry(nb.j as usize, back.key(), nb.rev);
+            }
+        }
+        // Neighbours that stay: point their back entries here; new ones: add them.
+        for (p, nb) in list.iter_mut().enumerate() {
             let j = nb.j as usize;
             let back = Nb {
                 j: i as u32,
-                shape: s as u32,
+                shape: s as u16,
+                rev: rev_of(p),
                 sx: -nb.sx,
                 sy: -nb.sy,
             };
             let other = &mut self.nbrs[j];
-            // One 128-bit comparison per entry (the derived `==` compares field by
-            // field with a branch each; long lists of large grains make this scan hot).
-            let key = back.key();
-            if !other.iter().any(|e| e.key() == key) {
+            let q = if found[p] != u32::MAX {
+                let key = back.key();
+                let h = old[found[p] as usize].rev as usize;
+                if other.get(h).is_some_and(|e| e.key() == key) {
+                    h
+                } else {
+                    other
+                        .iter()
+                        .position(|e| e.key() == key)
+                        .expect("neighbour lists are symmetric")
+                }
+            } else {
+                debug_assert!(
+                    !other.iter().any(|e| e.key() == back.key()),
+                    "lists of {i} and {j} are not symmetric"
+                );
                 other.push(back);
                 if other.len() > 2 * self.nbr_base[j] + 32 {
                     self.pending.push(j as u32);
                 }
-            }
+                other.len() - 1
+            };
+            other[q].rev = back.rev;
+            nb.rev = rev_of(q);
         }
+        self.kept = kept;
+        self.found = found;
         self.nbr_base[i] = list.len();
         self.nbrs[i] = list;
+        self.spare_list = old;
+    }
+
+    /// Remove the entry of key `key` from particle `j`'s list (it is there: the lists
+    /// are symmetric), looked for at `hint` first; the last entry takes its place, and
+    /// the back entry of the moved one gets the new place as its hint.
+    fn remove_entry(&mut self, j: usize, key: u128, hint: u16) {
+        let list = &mut self.nbrs[j];
+        let h = hint as usize;
+        let q = if list.get(h).is_some_and(|e| e.key() == key) {
+            h
+        } else {
+            list.iter()
+                .position(|e| e.key() == key)
+                .expect("neighbour lists are symmetric")
+        };
+        list.swap_remove(q);
+        if let Some(&m) = list.get(q) {
+            // `m` moved from the end to `q`: its back entry, in `m.j`'s list, points there.
+            let back = Nb {
+                j: j as u32,
+                shape: self.shape_of[j] as u16,
+                rev: NO_REV,
+                sx: -m.sx,
+                sy: -m.sy,
+            };
+            let key = back.key();
+            if let Some(e) = self.nbrs[m.j as usize].get_mut(m.rev as usize) {
+                if e.key() == key {
+                    e.rev = rev_of(q);
+                }
+            }
+        }
     }
 
     /// Ask the memory system for the start of particle `i`'s neighbour list, which a
@@ -805,6 +944,16 @@ impl Bed {
             }
         }
         classes.sort_by_key(|c| std::cmp::Reverse(c.0.volume));
+        if classes.len() > u16::MAX as usize {
+            return Err(Error::invalid(
+                "classes",
+                format!(
+                    "{} grain sizes; at most {} are supported",
+                    classes.len(),
+                    u16::MAX
+                ),
+            ));
+        }
         for (s, _) in &classes {
             let w = s.hi[0] - s.lo[0] + 1;
             let h = s.hi[2] - s.lo[2] + 1;
@@ -849,6 +998,12 @@ impl Bed {
             anchor: Vec::new(),
             nbrs: Vec::new(),
             nbr_base: Vec::new(),
+            spare_list: Vec::new(),
+            stamp: 0,
+            old_seen: Vec::new(),
+            old_at: Vec::new(),
+            kept: Vec::new(),
+            found: Vec::new(),
             pending: Vec::new(),
             touch: Vec::new(),
             rank: Vec::new(),
@@ -2256,6 +2411,67 @@ impl Bed {
 mod tests {
     use super::*;
     use crate::grain::Digitisation;
+    use crate::pack::GrainClass;
+
+    /// The neighbour lists stay symmetric through rebuilds, periodic images included (a
+    /// box narrow enough that a grain meets two images of another), and every entry's
+    /// key appears once; on one worker and on two, whose rebuilds come after the moves.
+    #[test]
+    fn neighbour_lists_stay_symmetric() {
+        let spec = BedSpec {
+            dims: [14, 14, 60],
+            resolution_um: 1.0,
+            digitisation: Digitisation::Paper,
+            classes: vec![
+                GrainClass { size: 4, count: 6 },
+                GrainClass { size: 2, count: 20 },
+                GrainClass { size: 1, count: 30 },
+            ],
+        };
+        for threads in [1, 2] {
+            let params = PackParams {
+                seed: 3,
+                threads,
+                ..Default::default()
+            };
+            let mut bed = Bed::from_rsa(&params, &spec).unwrap();
+            let (mut rebuilds, mut multi) = (0usize, false);
+            for _ in 0..400 {
+                let before: Vec<[i32; 3]> = bed.anchor.clone();
+                bed.step();
+                rebuilds += before
+                    .iter()
+                    .zip(&bed.anchor)
+                    .filter(|(a, b)| a != b)
+                    .count();
+                for (i, list) in bed.nbrs.iter().enumerate() {
+                    let mut keys: Vec<u128> = list.iter().map(Nb::key).collect();
+                    keys.sort_unstable();
+                    let n = keys.len();
+                    keys.dedup();
+                    assert_eq!(keys.len(), n, "list of {i} holds a key twice");
+                    for nb in list {
+                        let back = Nb {
+                            j: i as u32,
+                            shape: bed.shape_of[i] as u16,
+                            rev: NO_REV,
+                            sx: -nb.sx,
+                            sy: -nb.sy,
+                        }
+                        .key();
+                        let count = bed.nbrs[nb.j as usize]
+                            .iter()
+                            .filter(|e| e.key() == back)
+                            .count();
+                        assert_eq!(count, 1, "{i} lists {} but not back", nb.j);
+                        multi |= list.iter().filter(|e| e.j == nb.j).count() > 1;
+                    }
+                }
+            }
+            assert!(rebuilds > 100, "{rebuilds} rebuilds");
+            assert!(multi, "no grain listed another at two periodic shifts");
+        }
+    }
 
     /// A bed whose history has a flat bulk phi and a deep phi still rising by 1 % per
     /// window: the bulk rule stops it, the deep rule does not until the deep phi is flat.
