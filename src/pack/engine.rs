@@ -71,6 +71,31 @@ impl Nb {
             | (self.sx as u32 as u128) << 64
             | (self.sy as u32 as u128) << 96
     }
+
+    /// The entry that lists particle `i` (of shape `shape`) in `self.j`'s list, with the
+    /// hint `rev`: the opposite shift.
+    #[inline(always)]
+    fn back(&self, i: usize, shape: usize, rev: u16) -> Nb {
+        Nb {
+            j: i as u32,
+            shape: shape as u16,
+            rev,
+            sx: -self.sx,
+            sy: -self.sy,
+        }
+    }
+}
+
+/// The place of the entry of key `key` in `list`: at `hint` if it is there (one read),
+/// else by a scan.
+#[inline(always)]
+fn find_entry(list: &[Nb], key: u128, hint: u16) -> Option<usize> {
+    let h = hint as usize;
+    if list.get(h).is_some_and(|e| e.key() == key) {
+        Some(h)
+    } else {
+        list.iter().position(|e| e.key() == key)
+    }
 }
 
 /// A list position as a [`Nb::rev`] hint.
@@ -808,38 +833,17 @@ impl Bed {
         // Neighbours that left: remove `i`'s back entry from their lists.
         for (o, nb) in old.iter().enumerate() {
             if !kept[o] {
-                let back = Nb {
-                    j: i as u32,
-                    shape: s as u16,
-                    rev: NO_REV,
-                    sx: -nb.sx,
-                    sy: -nb.sy,
-                };
-                self.remove_entry(nb.j as usize, back.key(), nb.rev);
+                self.remove_entry(nb.j as usize, nb.back(i, s, NO_REV).key(), nb.rev);
             }
         }
         // Neighbours that stay: point their back entries here; new ones: add them.
         for (p, nb) in list.iter_mut().enumerate() {
             let j = nb.j as usize;
-            let back = Nb {
-                j: i as u32,
-                shape: s as u16,
-                rev: rev_of(p),
-                sx: -nb.sx,
-                sy: -nb.sy,
-            };
+            let back = nb.back(i, s, rev_of(p));
             let other = &mut self.nbrs[j];
             let q = if found[p] != u32::MAX {
-                let key = back.key();
-                let h = old[found[p] as usize].rev as usize;
-                if other.get(h).is_some_and(|e| e.key() == key) {
-                    h
-                } else {
-                    other
-                        .iter()
-                        .position(|e| e.key() == key)
-                        .expect("neighbour lists are symmetric")
-                }
+                find_entry(other, back.key(), old[found[p] as usize].rev)
+                    .expect("neighbour lists are symmetric")
             } else {
                 debug_assert!(
                     !other.iter().any(|e| e.key() == back.key()),
@@ -866,25 +870,11 @@ impl Bed {
     /// the back entry of the moved one gets the new place as its hint.
     fn remove_entry(&mut self, j: usize, key: u128, hint: u16) {
         let list = &mut self.nbrs[j];
-        let h = hint as usize;
-        let q = if list.get(h).is_some_and(|e| e.key() == key) {
-            h
-        } else {
-            list.iter()
-                .position(|e| e.key() == key)
-                .expect("neighbour lists are symmetric")
-        };
+        let q = find_entry(list, key, hint).expect("neighbour lists are symmetric");
         list.swap_remove(q);
         if let Some(&m) = list.get(q) {
             // `m` moved from the end to `q`: its back entry, in `m.j`'s list, points there.
-            let back = Nb {
-                j: j as u32,
-                shape: self.shape_of[j] as u16,
-                rev: NO_REV,
-                sx: -m.sx,
-                sy: -m.sy,
-            };
-            let key = back.key();
+            let key = m.back(j, self.shape_of[j], NO_REV).key();
             if let Some(e) = self.nbrs[m.j as usize].get_mut(m.rev as usize) {
                 if e.key() == key {
                     e.rev = rev_of(q);
@@ -2451,14 +2441,7 @@ mod tests {
                     keys.dedup();
                     assert_eq!(keys.len(), n, "list of {i} holds a key twice");
                     for nb in list {
-                        let back = Nb {
-                            j: i as u32,
-                            shape: bed.shape_of[i] as u16,
-                            rev: NO_REV,
-                            sx: -nb.sx,
-                            sy: -nb.sy,
-                        }
-                        .key();
+                        let back = nb.back(i, bed.shape_of[i], NO_REV).key();
                         let count = bed.nbrs[nb.j as usize]
                             .iter()
                             .filter(|e| e.key() == back)
