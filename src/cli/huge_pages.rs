@@ -11,20 +11,29 @@
 //!
 //! Only where memory sits changes, never what is computed: outputs are byte-identical
 //! with or without it (tested). Where the kernel has no transparent huge pages, or glibc
-//! is older than 2.35, the tunable is ignored. `CEMPACK_HUGE_PAGES=0` turns it off; a
-//! `GLIBC_TUNABLES` that already names the tunable is left as it is.
+//! is older than 2.35, the tunable is ignored. It is not done when
+//! - `CEMPACK_HUGE_PAGES=0` (set it to run cempack under tools that do not follow an
+//!   exec, such as valgrind; valgrind's own preload is also recognised);
+//! - `GLIBC_TUNABLES` already names the tunable, or is not UTF-8 (left as it is);
+//! - the binary was started through the dynamic loader (`ld-linux.so cempack ...`);
+//! - this process is the one started again (`CEMPACK_HUGE_PAGES_STARTED` is set: the
+//!   guard does not rely on glibc keeping the tunable, which it drops for setuid
+//!   binaries).
 
-/// The glibc tunable that makes malloc advise huge pages.
-pub const TUNABLE: &str = "glibc.malloc.hugetlb";
-
-/// Starts this binary again with [`TUNABLE`]`=1` in `GLIBC_TUNABLES`, unless it is
-/// there already or `CEMPACK_HUGE_PAGES=0`. Returns only if nothing was done or the
+/// Starts this binary again with `glibc.malloc.hugetlb=1` in `GLIBC_TUNABLES`, unless
+/// one of the cases of the module doc applies. Returns only if nothing was done or the
 /// exec failed; the process then goes on with ordinary pages.
 #[cfg(all(target_os = "linux", target_env = "gnu"))]
 pub fn reexec() {
     use std::os::unix::process::CommandExt;
+    const TUNABLE: &str = "glibc.malloc.hugetlb";
+    // Marks the process started again.
+    const STARTED: &str = "CEMPACK_HUGE_PAGES_STARTED";
 
-    if std::env::var_os("CEMPACK_HUGE_PAGES").is_some_and(|v| v == "0") {
+    if std::env::var_os(STARTED).is_some()
+        || std::env::var_os("CEMPACK_HUGE_PAGES").is_some_and(|v| v == "0")
+        || std::env::var("LD_PRELOAD").is_ok_and(|v| v.contains("vgpreload"))
+    {
         return;
     }
     let value = match std::env::var_os("GLIBC_TUNABLES") {
@@ -33,21 +42,27 @@ pub fn reexec() {
             Some(v) if v.contains(TUNABLE) => return,
             Some("") => format!("{TUNABLE}=1"),
             Some(v) => format!("{v}:{TUNABLE}=1"),
-            // Not UTF-8: leave the user's setting alone.
             None => return,
         },
     };
     let mut args = std::env::args_os();
     let Some(arg0) = args.next() else { return };
-    // The binary's own path (not `/proc/self/exe`, which would rename the process
-    // `exe` in `ps`); if its file was removed since, the exec fails and we go on.
+    // The binary's file (`/proc/self/exe`, resolved: executing that link itself would
+    // rename the process `exe` in `ps`); if the file was removed since, the exec fails
+    // and we go on. Started through the loader, this is the loader, whose own
+    // arguments are gone from `args`: then do nothing.
     let Ok(exe) = std::env::current_exe() else {
         return;
     };
+    let name = |p: &std::path::Path| p.file_name().map(|n| n.to_owned());
+    if name(&exe) != name(std::path::Path::new(&arg0)) {
+        return;
+    }
     let _failed = std::process::Command::new(exe)
         .arg0(arg0)
         .args(args)
         .env("GLIBC_TUNABLES", value)
+        .env(STARTED, "1")
         .exec();
 }
 

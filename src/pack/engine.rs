@@ -721,8 +721,8 @@ impl Bed {
     }
 
     /// Rebuild the neighbour list of particle `i` from the cell grid: every other body
-    /// (and periodic image) within the list gap of it now, and enter `i` in the lists
-    /// of those bodies. Invariant: whenever two bodies, neither of them in provable free
+    /// (and periodic image) within the list gap of it now; enter `i` in the lists of
+    /// those bodies and remove it from the lists of the bodies it no longer finds. Invariant: whenever two bodies, neither of them in provable free
     /// fall, are within `INTERACT_GAP` of each other, each is in the other's list.
     /// Proof, one worker: let `T` be the last rebuild of either list; every particle not
     /// falling stays within `SKIN` of the position of its last rebuild (it is rebuilt
@@ -2405,7 +2405,9 @@ mod tests {
 
     /// The neighbour lists stay symmetric through rebuilds, periodic images included (a
     /// box narrow enough that a grain meets two images of another), and every entry's
-    /// key appears once; on one worker and on two, whose rebuilds come after the moves.
+    /// key appears once; on one worker and on two, whose rebuilds come after the moves
+    /// (with debug assertions, as `cargo test` runs: without them `PAR_MIN` puts beds
+    /// this small on one worker).
     #[test]
     fn neighbour_lists_stay_symmetric() {
         let spec = BedSpec {

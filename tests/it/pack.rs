@@ -504,6 +504,58 @@ fn huge_pages_do_not_change_the_bed() {
     assert_eq!(beds[0], beds[2], "with a GLIBC_TUNABLES of the user's");
 }
 
+/// The restart of `cli::huge_pages` happens: a running `cempack` has the tunable and
+/// the marker in its environment (read from `/proc`), which its parent did not give it.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+#[test]
+fn the_binary_starts_itself_again_with_huge_pages() {
+    let dir = scratch("pack-huge-pages-exec");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cempack"))
+        .args([
+            "pack",
+            "--radius",
+            "4",
+            "--count",
+            "3000",
+            "--box",
+            "80x80x900",
+        ])
+        .args(["--no-image", "--quiet", "--out", dir.to_str().unwrap()])
+        .env_remove("GLIBC_TUNABLES")
+        .env_remove("CEMPACK_HUGE_PAGES")
+        .env_remove("CEMPACK_HUGE_PAGES_STARTED")
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::null())
+        .spawn()
+        .expect("start cempack");
+    let environ = format!("/proc/{}/environ", child.id());
+    let start = std::time::Instant::now();
+    let mut seen = None;
+    while start.elapsed() < std::time::Duration::from_secs(60) {
+        if child.try_wait().unwrap().is_some() {
+            break;
+        }
+        let vars: Vec<String> = std::fs::read(&environ)
+            .unwrap_or_default()
+            .split(|&b| b == 0)
+            .map(|v| String::from_utf8_lossy(v).into_owned())
+            .collect();
+        if vars.iter().any(|v| v == "CEMPACK_HUGE_PAGES_STARTED=1") {
+            seen = Some(vars);
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let _ = child.kill();
+    let _ = child.wait();
+    let vars = seen.expect("the running cempack was not started again");
+    assert!(
+        vars.iter()
+            .any(|v| v == "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"),
+        "{vars:?}"
+    );
+}
+
 #[test]
 fn pack_cli_writes_outputs_and_is_thread_independent() {
     let mut outs = Vec::new();
