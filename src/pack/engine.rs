@@ -1449,6 +1449,13 @@ impl Bed {
             if let Some(&next) = self.order.get(k + PREFETCH_AHEAD) {
                 self.prefetch_list(next as usize);
             }
+            if let Some(&next) = self.order.get(k + 1) {
+                let j = next as usize;
+                self.grid
+                    .prefetch(next, self.shape_of[j], self.pos[j], false);
+            }
+            self.grid
+                .prefetch(i as u32, self.shape_of[i], self.pos[i], true);
             if self.fall_skipped(i) {
                 moved += 1;
                 falling += 1;

@@ -180,6 +180,31 @@ impl Grid {
         );
     }
 
+    /// Ask the memory system for what a later [`Grid::update`] of particle `id` (at
+    /// reference voxel `p`) reads: with `record` false the cell's list header, with
+    /// `record` true the record itself (the header should be in cache by then). No
+    /// effect on results.
+    #[inline(always)]
+    pub fn prefetch(&self, id: u32, shape: usize, p: [i32; 3], record: bool) {
+        #[cfg(not(target_arch = "x86_64"))]
+        let _ = (id, shape, p, record);
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let l = &self.levels[self.level_of[shape]];
+            let c = Self::cell_of(l, p);
+            let w = self.list_of[id as usize] as usize;
+            let list = &l.cells[c][w];
+            let at: *const i8 = if record {
+                list.as_ptr().wrapping_add(self.slot[id as usize] as usize) as *const i8
+            } else {
+                list as *const Vec<Rec> as *const i8
+            };
+            // SAFETY: a prefetch is a hint; it never faults nor reads into the program.
+            unsafe { _mm_prefetch::<_MM_HINT_T0>(at) };
+        }
+    }
+
     /// Move particle `id` from `old` to `new` (reference voxels inside the box).
     #[inline]
     pub fn update(&mut self, id: u32, shape: usize, old: [i32; 3], new: [i32; 3]) {
