@@ -139,13 +139,12 @@ pub struct Bed {
     nbr_base: Vec<usize>,
     /// Scratch of `refresh_one`: the list it last replaced (its allocation is reused),
     /// per particle the stamp of the last rebuild whose old list held it and its place
-    /// there, and per entry of the old and the new list.
+    /// there, and per entry of the old list whether the new one keeps it.
     spare_list: Vec<Nb>,
     stamp: u32,
     old_seen: Vec<u32>,
     old_at: Vec<u32>,
     kept: Vec<bool>,
-    found: Vec<u32>,
     pending: Vec<u32>,
     /// Per shape pair (a, b): twice the offset of b's centre from a's, and a bound on
     /// four times the squared centre distance of any two bodies whose masks can be
@@ -722,8 +721,9 @@ impl Bed {
 
     /// Rebuild the neighbour list of particle `i` from the cell grid: every other body
     /// (and periodic image) within the list gap of it now; enter `i` in the lists of
-    /// those bodies and remove it from the lists of the bodies it no longer finds. Invariant: whenever two bodies, neither of them in provable free
-    /// fall, are within `INTERACT_GAP` of each other, each is in the other's list.
+    /// those bodies and remove it from the lists of the bodies it no longer finds.
+    /// Invariant: whenever two bodies, neither of them in provable free fall, are
+    /// within `INTERACT_GAP` of each other, each is in the other's list.
     /// Proof, one worker: let `T` be the last rebuild of either list; every particle not
     /// falling stays within `SKIN` of the position of its last rebuild (it is rebuilt
     /// right after the move that takes it further), so since `T` the rebuilt one moved
@@ -811,39 +811,23 @@ impl Bed {
         let mut kept = std::mem::take(&mut self.kept);
         kept.clear();
         kept.resize(old.len(), false);
-        // For each new entry, its place in `old` (u32::MAX: new).
-        let mut found = std::mem::take(&mut self.found);
-        found.clear();
-        for nb in &list {
+        // Neighbours that stay (found in `old`): point their back entries here; new
+        // ones: add them.
+        for (p, nb) in list.iter_mut().enumerate() {
             let j = nb.j as usize;
-            let key = nb.key();
+            let back = nb.back(i, s, rev_of(p));
             let o = if self.old_seen[j] != stamp {
                 None
             } else if self.old_at[j] != MANY {
                 let o = self.old_at[j] as usize;
-                (old[o].key() == key).then_some(o)
+                (old[o].key() == nb.key()).then_some(o)
             } else {
-                old.iter().position(|e| e.key() == key)
+                old.iter().position(|e| e.key() == nb.key())
             };
-            if let Some(o) = o {
-                kept[o] = true;
-            }
-            found.push(o.map_or(u32::MAX, |o| o as u32));
-        }
-        // Neighbours that left: remove `i`'s back entry from their lists.
-        for (o, nb) in old.iter().enumerate() {
-            if !kept[o] {
-                self.remove_entry(nb.j as usize, nb.back(i, s, NO_REV).key(), nb.rev);
-            }
-        }
-        // Neighbours that stay: point their back entries here; new ones: add them.
-        for (p, nb) in list.iter_mut().enumerate() {
-            let j = nb.j as usize;
-            let back = nb.back(i, s, rev_of(p));
             let other = &mut self.nbrs[j];
-            let q = if found[p] != u32::MAX {
-                find_entry(other, back.key(), old[found[p] as usize].rev)
-                    .expect("neighbour lists are symmetric")
+            let q = if let Some(o) = o {
+                kept[o] = true;
+                find_entry(other, back.key(), old[o].rev).expect("neighbour lists are symmetric")
             } else {
                 debug_assert!(
                     !other.iter().any(|e| e.key() == back.key()),
@@ -858,8 +842,13 @@ impl Bed {
             other[q].rev = back.rev;
             nb.rev = rev_of(q);
         }
+        // Neighbours that left: remove `i`'s back entry from their lists.
+        for (o, nb) in old.iter().enumerate() {
+            if !kept[o] {
+                self.remove_entry(nb.j as usize, nb.back(i, s, NO_REV).key(), nb.rev);
+            }
+        }
         self.kept = kept;
-        self.found = found;
         self.nbr_base[i] = list.len();
         self.nbrs[i] = list;
         self.spare_list = old;
@@ -993,7 +982,6 @@ impl Bed {
             old_seen: Vec::new(),
             old_at: Vec::new(),
             kept: Vec::new(),
-            found: Vec::new(),
             pending: Vec::new(),
             touch: Vec::new(),
             rank: Vec::new(),
