@@ -167,6 +167,9 @@ pub struct Bed {
     order: Vec<u32>,
     noise: Noise,
     gforce: Vec<f64>,
+    /// `C_E sqrt(A) s_v` of Eq. 5-6 for the binned areas `A` below `FORCE_FACTORS`
+    /// (`A` in 1/6 voxel units).
+    force_factor: Vec<f64>,
     skip: bool,
     iso_gap: i32,
     moves: u64,
@@ -185,15 +188,23 @@ pub struct Bed {
 }
 
 /// Mask of the 9 moves with the given z component.
-fn z_moves(mz: i32) -> u32 {
+const fn z_moves(mz: i32) -> u32 {
     let mut m = 0;
-    for mx in -1..=1 {
-        for my in -1..=1 {
+    let mut mx = -1;
+    while mx <= 1 {
+        let mut my = -1;
+        while my <= 1 {
             m |= 1 << shift_bit(mx, my, mz);
+            my += 1;
         }
+        mx += 1;
     }
     m
 }
+
+/// The moves the floor blocks (`-z`), and those the top wall blocks (`+z`).
+const FLOOR_MOVES: u32 = z_moves(-1);
+const TOP_MOVES: u32 = z_moves(1);
 
 /// Beds with fewer particles run on one worker (small in debug builds, so that the
 /// tests run several slabs).
@@ -238,6 +249,18 @@ impl Drop for PanicSignal<'_> {
     }
 }
 
+/// Binned areas with a tabulated force factor (`Bed::force_factor`).
+const FORCE_FACTORS: usize = 4096;
+
+/// Mask of all 26 moves.
+const ALL_MOVES: u32 = (1 << 26) - 1;
+
+/// True when the mask blocks every move.
+#[inline(always)]
+fn caged(blocked: u32) -> bool {
+    blocked & ALL_MOVES == ALL_MOVES
+}
+
 /// Index of the move `-z` in `MOVES`.
 const DOWN: usize = 12;
 /// Mask bits that can turn a grain's move away from `-z`: contacts on the x and y faces
@@ -268,14 +291,32 @@ const fn axis_moves() -> [u32; 3] {
 
 const INV_SQRT3: f64 = 0.577_350_269_189_625_8;
 
-#[inline]
-fn inv_norm(m: [i32; 3]) -> f64 {
-    match m[0].abs() + m[1].abs() + m[2].abs() {
-        1 => 1.0,
-        2 => std::f64::consts::FRAC_1_SQRT_2,
-        _ => INV_SQRT3,
+/// `MOVES` as floats.
+const MOVES_F64: [[f64; 3]; 26] = {
+    let mut out = [[0.0; 3]; 26];
+    let mut k = 0;
+    while k < 26 {
+        out[k] = [MOVES[k][0] as f64, MOVES[k][1] as f64, MOVES[k][2] as f64];
+        k += 1;
     }
-}
+    out
+};
+
+/// `1 / |n|` of each move of `MOVES`.
+const INV_NORMS: [f64; 26] = {
+    let mut out = [0.0; 26];
+    let mut k = 0;
+    while k < 26 {
+        let m = MOVES[k];
+        out[k] = match m[0].abs() + m[1].abs() + m[2].abs() {
+            1 => 1.0,
+            2 => std::f64::consts::FRAC_1_SQRT_2,
+            _ => INV_SQRT3,
+        };
+        k += 1;
+    }
+    out
+};
 
 /// Iterations during which a falling particle stays provably clear of an active body
 /// at separations `sep` (`other_above`: the body is above on z): the separation on an
@@ -421,6 +462,48 @@ fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
         }
     }
     out
+}
+
+/// The best of the `eligible` moves with the scores `sc` (Eq. 8): the highest score if
+/// it is positive, and among moves of equal score the one with the highest tie key
+/// (`tie(k)`; the first of equal keys). Keys are drawn only for exact ties.
+#[inline(always)]
+fn best_move(sc: &[f64; 26], eligible: u32, tie: impl Fn(usize) -> u64) -> Option<usize> {
+    if eligible == 0 {
+        return None;
+    }
+    let mut best = f64::NEG_INFINITY;
+    for k in 0..26 {
+        let v = if eligible >> k & 1 != 0 {
+            sc[k]
+        } else {
+            f64::NEG_INFINITY
+        };
+        best = if v > best { v } else { best };
+    }
+    if best <= 0.0 {
+        return None;
+    }
+    let mut ties = 0u32;
+    for k in 0..26 {
+        ties |= ((sc[k] == best) as u32) << k;
+    }
+    ties &= eligible;
+    let first = ties.trailing_zeros() as usize;
+    ties &= ties - 1;
+    if ties == 0 {
+        return Some(first);
+    }
+    let (mut bk, mut bt) = (first, tie(first));
+    while ties != 0 {
+        let k = ties.trailing_zeros() as usize;
+        ties &= ties - 1;
+        let tk = tie(k);
+        if tk > bt {
+            (bk, bt) = (k, tk);
+        }
+    }
+    Some(bk)
 }
 
 /// Two co-falling bodies are at Chebyshev distance 3 or more.
@@ -999,6 +1082,12 @@ impl Bed {
             order: Vec::new(),
             noise: Noise::new(params.seed),
             gforce,
+            force_factor: {
+                let (ce, sv) = params.effective_ce_sv();
+                (0..FORCE_FACTORS)
+                    .map(|a| ce * (a as f64 / 6.0).sqrt() * sv)
+                    .collect()
+            },
             skip: params.free_fall_skip
                 && params.mode != Mode::Rsa
                 && params.vibration < 0.4
@@ -1241,11 +1330,8 @@ impl Bed {
         #[cfg(debug_assertions)]
         {
             // The neighbour list finds what a scan of the cell grid finds.
-            assert_eq!(
-                (blocked, area),
-                self.contacts_by_grid(i),
-                "neighbour list of {i} incomplete"
-            );
+            let full = self.contacts_by_grid(i);
+            self.check_contacts(i, (blocked, area), full);
         }
         let (chosen, quiet) = self.decide(i, blocked, area);
         self.lonely[i] = quiet;
@@ -1259,10 +1345,13 @@ impl Bed {
     }
 
     /// Union of the masks of the bodies in touch with particle `i` and their D2 areas
-    /// on the blocked faces, from its neighbour list.
+    /// on the blocked faces, from its neighbour list; the scan stops once the walls and
+    /// the masks so far block every move (then the particle is caged, and
+    /// [`Bed::decide`] needs neither the rest of the mask nor the areas).
     #[inline]
     fn contacts_of(&mut self, i: usize) -> (u32, [u64; 6]) {
         let s = self.shape_of[i];
+        let walls = self.wall_mask(s, self.pos[i][2]);
         let mut blocked = 0u32;
         let mut area = [0u64; 6];
         let ns = self.cache.shapes.len();
@@ -1277,11 +1366,35 @@ impl Bed {
                 if let Some(e) = cache.get(s, b, d) {
                     debug_assert!(e.mask & REST_BIT == 0, "particle {i} overlaps");
                     add_entry(&mut blocked, &mut area, &e);
+                    if caged(blocked | walls) {
+                        return None;
+                    }
                 }
                 Some(())
             },
         );
         (blocked, area)
+    }
+
+    /// Checks (debug builds) that the contacts `(blocked, area)` that a list scan found
+    /// for particle `i` are those of `full`, a complete scan: the same, or both caged
+    /// when the list scan stopped early.
+    #[cfg(debug_assertions)]
+    fn check_contacts(&self, i: usize, found: (u32, [u64; 6]), full: (u32, [u64; 6])) {
+        let walls = self.wall_mask(self.shape_of[i], self.pos[i][2]);
+        if caged(found.0 | walls) {
+            assert!(
+                caged(full.0 | walls),
+                "neighbour list of {i} blocks too much"
+            );
+            assert_eq!(
+                found.0 & !full.0,
+                0,
+                "neighbour list of {i} blocks too much"
+            );
+        } else {
+            assert_eq!(found, full, "neighbour list of {i} incomplete");
+        }
     }
 
     /// [`Bed::contacts_of`] by a scan of the cell grid (debug checks).
@@ -1304,6 +1417,21 @@ impl Bed {
         (b2, a2)
     }
 
+    /// The moves of a particle of shape `s` at height `z` that the floor and the top wall
+    /// block.
+    #[inline(always)]
+    fn wall_mask(&self, s: usize, z: i32) -> u32 {
+        let sh = &self.cache.shapes[s];
+        let mut m = 0;
+        if z + sh.lo[2] == 0 {
+            m |= FLOOR_MOVES;
+        }
+        if z + sh.hi[2] == self.dims[2] - 1 {
+            m |= TOP_MOVES;
+        }
+        m
+    }
+
     /// Walls, forces, friction and the choice of move of particle `i` given its contacts
     /// (no state changes): the move index, and whether the particle was quiet (a
     /// candidate for free fall: no wall, no contact that pushes it other than from
@@ -1316,16 +1444,19 @@ impl Bed {
         let t = self.t;
         let disturbed = blocked & DISTURB != 0;
         let sh = &self.cache.shapes[s];
-        let mut wall = false;
-        if p[2] + sh.lo[2] == 0 {
-            blocked |= z_moves(-1);
-            area[5] += sh.floor_area[5] as u64;
-            wall = true;
+        let walls = self.wall_mask(s, p[2]);
+        let wall = walls != 0;
+        blocked |= walls;
+        if caged(blocked) {
+            // Caged: every move is blocked, so none is made whatever the forces (the
+            // noise is a pure function of (t, id, slot): not drawing it changes nothing).
+            return (None, false);
         }
-        if p[2] + sh.hi[2] == self.dims[2] - 1 {
-            blocked |= z_moves(1);
+        if walls & FLOOR_MOVES != 0 {
+            area[5] += sh.floor_area[5] as u64;
+        }
+        if walls & TOP_MOVES != 0 {
             area[4] += sh.top_area[4] as u64;
-            wall = true;
         }
         // Forces: gravity, vibration, pseudo-Hertz contacts (Eq. 5-6).
         let g = self.gforce[s];
@@ -1341,7 +1472,12 @@ impl Bed {
         if ce * sv > 0.0 {
             for k in 0..6 {
                 if blocked & FACE_BITS[k] != 0 && area[k] > 0 {
-                    let pk = ce * (area[k] as f64 / 6.0).sqrt() * sv * noise.speed(id, k);
+                    let a = area[k] as usize;
+                    let factor = match self.force_factor.get(a) {
+                        Some(&v) => v,
+                        None => ce * (a as f64 / 6.0).sqrt() * sv,
+                    };
+                    let pk = factor * noise.speed(id, k);
                     let ax = k / 2;
                     f[ax] += if k % 2 == 0 { -pk } else { pk };
                     psum[ax] += pk;
@@ -1360,35 +1496,12 @@ impl Bed {
         }
         // The move (Eq. 8): argmax of F.n, random ties; guarded next best if blocked.
         let mut sc = [0.0f64; 26];
-        for (k, m) in MOVES.iter().enumerate() {
-            sc[k] = (f[0] * m[0] as f64 + f[1] * m[1] as f64 + f[2] * m[2] as f64) * inv_norm(*m);
+        for k in 0..26 {
+            let m = &MOVES_F64[k];
+            sc[k] = (f[0] * m[0] + f[1] * m[1] + f[2] * m[2]) * INV_NORMS[k];
         }
-        let pick = |eligible: u32| -> Option<usize> {
-            let mut best: Option<(usize, f64, Option<u64>)> = None;
-            let mut rest = eligible;
-            while rest != 0 {
-                let k = rest.trailing_zeros() as usize;
-                rest &= rest - 1;
-                let sk = sc[k];
-                match &mut best {
-                    None => best = Some((k, sk, None)),
-                    Some((bk, bs, bt)) => {
-                        if sk > *bs {
-                            best = Some((k, sk, None));
-                        } else if sk == *bs {
-                            let tb =
-                                *bt.get_or_insert_with(|| noise.bits(id, SLOT_TIE + *bk as u32));
-                            let tk = noise.bits(id, SLOT_TIE + k as u32);
-                            if tk > tb {
-                                best = Some((k, sk, Some(tk)));
-                            }
-                        }
-                    }
-                }
-            }
-            best.filter(|b| b.1 > 0.0).map(|b| b.0)
-        };
-        const ALL_MOVES: u32 = (1 << 26) - 1;
+        let pick =
+            |eligible: u32| best_move(&sc, eligible, |k| noise.bits(id, SLOT_TIE + k as u32));
         let mut chosen = pick(ALL_MOVES);
         if let Some(k) = chosen {
             if blocked & (1 << k) != 0 {
@@ -1584,6 +1697,7 @@ impl Bed {
                         ];
                     }
                 }
+                let walls = this.wall_mask(s, this.pos[i][2]);
                 let mut blocked = 0u32;
                 let mut area = [0u64; 6];
                 let at = &view;
@@ -1600,6 +1714,9 @@ impl Bed {
                         if let Some(e) = e {
                             debug_assert!(e.mask & REST_BIT == 0, "particle {i} overlaps");
                             add_entry(&mut blocked, &mut area, &e);
+                            if caged(blocked | walls) {
+                                return None;
+                            }
                         }
                         Some(())
                     },
@@ -1610,11 +1727,7 @@ impl Bed {
                     // (about 20 particles an iteration, in turn).
                     let every = n / 20 + 1;
                     if i % every == this.t as usize % every {
-                        assert_eq!(
-                            (blocked, area),
-                            this.contacts_by_scan(i, &view),
-                            "neighbour list of {i} incomplete"
-                        );
+                        this.check_contacts(i, (blocked, area), this.contacts_by_scan(i, &view));
                     }
                 }
                 let (chosen, quiet) = this.decide(i, blocked, area);
@@ -2403,6 +2516,52 @@ mod tests {
     /// key appears once; on one worker and on two, whose rebuilds come after the moves
     /// (with debug assertions, as `cargo test` runs: without them `PAR_MIN` puts beds
     /// this small on one worker).
+    /// `best_move` picks what a running comparison in move order picks (the rule as
+    /// first written: a higher score replaces the best, an equal one replaces it when
+    /// its tie key is higher), on scores with many exact ties and signed zeros.
+    #[test]
+    fn best_move_agrees_with_a_running_comparison() {
+        fn running(sc: &[f64; 26], eligible: u32, tie: impl Fn(usize) -> u64) -> Option<usize> {
+            let mut best: Option<(usize, f64)> = None;
+            for k in (0..26).filter(|k| eligible >> k & 1 != 0) {
+                best = match best {
+                    None => Some((k, sc[k])),
+                    Some((bk, bs)) if sc[k] > bs || (sc[k] == bs && tie(k) > tie(bk)) => {
+                        Some((k, sc[k]))
+                    }
+                    b => b,
+                };
+            }
+            best.filter(|b| b.1 > 0.0).map(|b| b.0)
+        }
+        let mut x = 0x1234_5678_9abc_def0u64;
+        let mut next = || {
+            x = crate::rng::splitmix64(x);
+            x
+        };
+        let values = [-1.5, -0.0, 0.0, 0.5, 1.0, 1.0 + f64::EPSILON, 2.0];
+        let mut ties_seen = 0;
+        for _ in 0..20_000 {
+            let sc: [f64; 26] = std::array::from_fn(|_| values[(next() % 7) as usize]);
+            let eligible = (next() as u32) & ALL_MOVES;
+            let keys: [u64; 26] = std::array::from_fn(|_| next() % 4);
+            let tie = |k: usize| keys[k];
+            let got = best_move(&sc, eligible, tie);
+            assert_eq!(
+                got,
+                running(&sc, eligible, tie),
+                "{sc:?} {eligible:#x} {keys:?}"
+            );
+            if let Some(k) = got {
+                ties_seen += (0..26)
+                    .filter(|&j| eligible >> j & 1 != 0 && sc[j] == sc[k])
+                    .count()
+                    - 1;
+            }
+        }
+        assert!(ties_seen > 10_000, "the cases exercise ties: {ties_seen}");
+    }
+
     #[test]
     fn neighbour_lists_stay_symmetric() {
         let spec = BedSpec {

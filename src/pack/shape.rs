@@ -19,12 +19,14 @@ use crate::grain::{Digitisation, Grain};
 /// Bit of the 27-bit mask for a shift (mx, my, mz) in {-1, 0, 1}^3: the index of the
 /// move in [`MOVES`], or 26 for no shift.
 #[inline]
-pub(crate) fn shift_bit(mx: i32, my: i32, mz: i32) -> u32 {
+pub(crate) const fn shift_bit(mx: i32, my: i32, mz: i32) -> u32 {
     let i = ((mx + 1) * 9 + (my + 1) * 3 + (mz + 1)) as u32;
-    match i.cmp(&13) {
-        std::cmp::Ordering::Less => i,
-        std::cmp::Ordering::Equal => 26,
-        std::cmp::Ordering::Greater => i - 1,
+    if i < 13 {
+        i
+    } else if i == 13 {
+        26
+    } else {
+        i - 1
     }
 }
 
