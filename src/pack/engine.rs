@@ -1305,9 +1305,20 @@ impl Bed {
     fn shift(&mut self, i: usize, m: [i32; 3]) {
         let s = self.shape_of[i];
         let old = self.pos[i];
+        // A unit move wraps by at most one box length (no division).
+        let wrap = |v: i32, l: i32| {
+            if v < 0 {
+                v + l
+            } else if v >= l {
+                v - l
+            } else {
+                v
+            }
+        };
+        debug_assert!(m.iter().all(|v| v.abs() <= 1));
         let new = [
-            (old[0] + m[0]).rem_euclid(self.dims[0]),
-            (old[1] + m[1]).rem_euclid(self.dims[1]),
+            wrap(old[0] + m[0], self.dims[0]),
+            wrap(old[1] + m[1], self.dims[1]),
             old[2] + m[2],
         ];
         self.grid.update(i as u32, s, old, new);

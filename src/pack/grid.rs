@@ -34,6 +34,9 @@ struct Level {
     n: [i32; 3],
     /// Per cell: the active particles and the falling ones.
     cells: Vec<[Vec<Rec>; 2]>,
+    /// Per axis and coordinate: the coordinate's share of the cell index
+    /// (`cell_of` without divisions).
+    share: [Vec<u32>; 3],
     /// Per list (active, falling): one bit per cell, set when the cell's list is not
     /// empty, so that a query skips empty cells a word of 64 at a time (cells are
     /// numbered with z fastest: a column's cells are consecutive bits).
@@ -131,6 +134,12 @@ impl Grid {
                 (dims[2] + side - 1) / side,
             ];
             let ncells = (n[0] * n[1] * n[2]) as usize;
+            let stride = [n[1] * n[2], n[2], 1];
+            let share = [0, 1, 2].map(|k| {
+                (0..dims[k])
+                    .map(|v| ((v / side) * stride[k]) as u32)
+                    .collect::<Vec<u32>>()
+            });
             let cells = vec![[Vec::new(), Vec::new()]; ncells];
             let words = ncells.div_ceil(64);
             levels.push(Level {
@@ -138,6 +147,7 @@ impl Grid {
                 side,
                 n,
                 cells,
+                share,
                 occupied: [vec![0; words], vec![0; words]],
             });
         }
@@ -153,10 +163,11 @@ impl Grid {
         }
     }
 
-    #[inline]
+    /// The cell of reference voxel `p` (inside the box): `((cx n_y + cy) n_z + cz)` with
+    /// `c = p / side`, from the per-axis tables.
+    #[inline(always)]
     fn cell_of(l: &Level, p: [i32; 3]) -> usize {
-        let c = [p[0] / l.side, p[1] / l.side, p[2] / l.side];
-        ((c[0] * l.n[1] + c[1]) * l.n[2] + c[2]) as usize
+        (l.share[0][p[0] as usize] + l.share[1][p[1] as usize] + l.share[2][p[2] as usize]) as usize
     }
 
     /// Insert particle `id` (not falling) at reference voxel `p`.
