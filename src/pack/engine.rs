@@ -167,8 +167,8 @@ pub struct Bed {
     order: Vec<u32>,
     noise: Noise,
     gforce: Vec<f64>,
-    /// `C_E sqrt(A) s_v` of Eq. 5-6 for the binned areas `A` below `FORCE_FACTORS`
-    /// (`A` in 1/6 voxel units).
+    /// `C_E sqrt(A / 6) s_v` of Eq. 5-6 (the area `A / 6` in voxels) for the binned
+    /// areas `A` below `FORCE_FACTORS` (`A` in 1/6 voxel units).
     force_factor: Vec<f64>,
     skip: bool,
     iso_gap: i32,
@@ -466,10 +466,15 @@ fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
 
 /// The best of the `eligible` moves with the scores `sc` (Eq. 8): the highest score if
 /// it is positive, and among moves of equal score the one with the highest tie key
-/// (`tie(k)`; the first of equal keys). Keys are drawn only for exact ties.
+/// (`tie(k)`; the first of equal keys); none when the first eligible score is NaN.
+/// Keys are drawn only for exact ties. The same choice as a running comparison in move
+/// order.
 #[inline(always)]
 fn best_move(sc: &[f64; 26], eligible: u32, tie: impl Fn(usize) -> u64) -> Option<usize> {
-    if eligible == 0 {
+    if eligible == 0 || sc[eligible.trailing_zeros() as usize].is_nan() {
+        // (A NaN first eligible score stays the best of a running comparison, and is
+        // not positive; later NaN scores never win. Only forces that overflow to
+        // infinity give NaN scores.)
         return None;
     }
     let mut best = f64::NEG_INFINITY;
@@ -1342,7 +1347,7 @@ impl Bed {
         {
             // The neighbour list finds what a scan of the cell grid finds.
             let full = self.contacts_by_grid(i);
-            self.check_contacts(i, (blocked, area), full);
+            self.check_contacts(i, &self.upos, (blocked, area), full);
         }
         let (chosen, quiet) = self.decide(i, blocked, area);
         self.lonely[i] = quiet;
@@ -1387,24 +1392,42 @@ impl Bed {
         (blocked, area)
     }
 
-    /// Checks (debug builds) that the contacts `(blocked, area)` that a list scan found
-    /// for particle `i` are those of `full`, a complete scan: the same, or both caged
-    /// when the list scan stopped early.
+    /// Checks (debug builds) the contacts `found` that the list scan of particle `i`
+    /// gave (at the positions `view`) against `full`, a complete scan of the grid or of
+    /// every particle: the whole list, without the early stop, must give `full`, and
+    /// `found` must be the same or, when the scan stopped early, caged as `full` is.
     #[cfg(debug_assertions)]
-    fn check_contacts(&self, i: usize, found: (u32, [u64; 6]), full: (u32, [u64; 6])) {
-        let walls = self.wall_mask(self.shape_of[i], self.pos[i][2]);
+    fn check_contacts(
+        &self,
+        i: usize,
+        view: &[[i32; 3]],
+        found: (u32, [u64; 6]),
+        full: (u32, [u64; 6]),
+    ) {
+        let s = self.shape_of[i];
+        let ns = self.cache.shapes.len();
+        let (mut blocked, mut area) = (0u32, [0u64; 6]);
+        for_candidates(
+            &self.nbrs[i],
+            |j| view[j],
+            view[i],
+            &self.touch[s * ns..(s + 1) * ns],
+            |b, d| {
+                if let (Some(e), _) = self.cache.lookup(s, b, d) {
+                    add_entry(&mut blocked, &mut area, &e);
+                }
+                Some(())
+            },
+        );
+        assert_eq!((blocked, area), full, "neighbour list of {i} incomplete");
+        let walls = self.wall_mask(s, self.pos[i][2]);
         if caged(found.0 | walls) {
             assert!(
-                caged(full.0 | walls),
-                "neighbour list of {i} blocks too much"
-            );
-            assert_eq!(
-                found.0 & !full.0,
-                0,
-                "neighbour list of {i} blocks too much"
+                caged(full.0 | walls) && found.0 & !full.0 == 0,
+                "the early stop of {i} is wrong"
             );
         } else {
-            assert_eq!(found, full, "neighbour list of {i} incomplete");
+            assert_eq!(found, full, "the list scan of {i} stopped early");
         }
     }
 
@@ -1738,7 +1761,8 @@ impl Bed {
                     // (about 20 particles an iteration, in turn).
                     let every = n / 20 + 1;
                     if i % every == this.t as usize % every {
-                        this.check_contacts(i, (blocked, area), this.contacts_by_scan(i, &view));
+                        let full = this.contacts_by_scan(i, &view);
+                        this.check_contacts(i, &view, (blocked, area), full);
                     }
                 }
                 let (chosen, quiet) = this.decide(i, blocked, area);
@@ -2522,14 +2546,10 @@ mod tests {
     use crate::grain::Digitisation;
     use crate::pack::GrainClass;
 
-    /// The neighbour lists stay symmetric through rebuilds, periodic images included (a
-    /// box narrow enough that a grain meets two images of another), and every entry's
-    /// key appears once; on one worker and on two, whose rebuilds come after the moves
-    /// (with debug assertions, as `cargo test` runs: without them `PAR_MIN` puts beds
-    /// this small on one worker).
     /// `best_move` picks what a running comparison in move order picks (the rule as
     /// first written: a higher score replaces the best, an equal one replaces it when
-    /// its tie key is higher), on scores with many exact ties and signed zeros.
+    /// its tie key is higher), on scores with many exact ties, signed zeros and some
+    /// NaN.
     #[test]
     fn best_move_agrees_with_a_running_comparison() {
         fn running(sc: &[f64; 26], eligible: u32, tie: impl Fn(usize) -> u64) -> Option<usize> {
@@ -2550,10 +2570,14 @@ mod tests {
             x = crate::rng::splitmix64(x);
             x
         };
-        let values = [-1.5, -0.0, 0.0, 0.5, 1.0, 1.0 + f64::EPSILON, 2.0];
+        let values = [-1.5, -0.0, 0.0, 0.5, 1.0, 1.0 + f64::EPSILON, 2.0, f64::NAN];
         let mut ties_seen = 0;
         for _ in 0..20_000 {
-            let sc: [f64; 26] = std::array::from_fn(|_| values[(next() % 7) as usize]);
+            let sc: [f64; 26] = std::array::from_fn(|_| {
+                // NaN in one case of 64.
+                let v = next();
+                values[if v % 64 == 0 { 7 } else { (v % 7) as usize }]
+            });
             let eligible = (next() as u32) & ALL_MOVES;
             let keys: [u64; 26] = std::array::from_fn(|_| next() % 4);
             let tie = |k: usize| keys[k];
@@ -2573,6 +2597,11 @@ mod tests {
         assert!(ties_seen > 10_000, "the cases exercise ties: {ties_seen}");
     }
 
+    /// The neighbour lists stay symmetric through rebuilds, periodic images included (a
+    /// box narrow enough that a grain meets two images of another), and every entry's
+    /// key appears once; on one worker and on two, whose rebuilds come after the moves
+    /// (with debug assertions, as `cargo test` runs: without them `PAR_MIN` puts beds
+    /// this small on one worker).
     #[test]
     fn neighbour_lists_stay_symmetric() {
         let spec = BedSpec {
