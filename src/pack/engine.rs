@@ -252,6 +252,13 @@ impl Drop for PanicSignal<'_> {
 /// Binned areas with a tabulated force factor (`Bed::force_factor`).
 const FORCE_FACTORS: usize = 4096;
 
+/// `C_E sqrt(A / 6) s_v` (Eq. 5-6) for the binned area `a` (1/6 voxel units), in this
+/// order of operations (the force is this times the Maxwell speed).
+#[inline]
+fn force_factor(ce: f64, sv: f64, a: usize) -> f64 {
+    ce * (a as f64 / 6.0).sqrt() * sv
+}
+
 /// Mask of all 26 moves.
 const ALL_MOVES: u32 = (1 << 26) - 1;
 
@@ -406,6 +413,35 @@ fn for_candidates(
         }
     }
     Some(())
+}
+
+/// The contacts of a particle from its neighbour list (see [`for_candidates`]): the
+/// union of the masks of the listed bodies in touch and their D2 areas per face, with
+/// `entry(shape, d)` the pair entry of a candidate. With `stop_caged = Some(walls)`, the
+/// scan stops once the walls and the masks so far block every move (the particle is
+/// caged; the rest of the mask and the areas are then not needed).
+#[inline(always)]
+fn list_contacts(
+    list: &[Nb],
+    upos: impl Fn(usize) -> [i32; 3],
+    up: [i32; 3],
+    touch: &[(i32, i64, i64)],
+    stop_caged: Option<u32>,
+    mut entry: impl FnMut(usize, [i32; 3]) -> Option<PairEntry>,
+) -> (u32, [u64; 6]) {
+    let mut blocked = 0u32;
+    let mut area = [0u64; 6];
+    for_candidates(list, upos, up, touch, |b, d| {
+        if let Some(e) = entry(b, d) {
+            debug_assert!(e.mask & REST_BIT == 0, "a listed body overlaps");
+            add_entry(&mut blocked, &mut area, &e);
+            if stop_caged.is_some_and(|walls| caged(blocked | walls)) {
+                return None;
+            }
+        }
+        Some(())
+    });
+    (blocked, area)
 }
 
 /// The four pair entries that decide whether two falling bodies are compatible
@@ -1090,7 +1126,7 @@ impl Bed {
             force_factor: {
                 let (ce, sv) = params.effective_ce_sv();
                 (0..FORCE_FACTORS)
-                    .map(|a| ce * (a as f64 / 6.0).sqrt() * sv)
+                    .map(|a| force_factor(ce, sv, a))
                     .collect()
             },
             skip: params.free_fall_skip
@@ -1368,28 +1404,17 @@ impl Bed {
     fn contacts_of(&mut self, i: usize) -> (u32, [u64; 6]) {
         let s = self.shape_of[i];
         let walls = self.wall_mask(s, self.pos[i][2]);
-        let mut blocked = 0u32;
-        let mut area = [0u64; 6];
         let ns = self.cache.shapes.len();
         let cache = &mut self.cache;
         let upos = &self.upos;
-        for_candidates(
+        list_contacts(
             &self.nbrs[i],
             |j| upos[j],
             upos[i],
             &self.touch[s * ns..(s + 1) * ns],
-            |b, d| {
-                if let Some(e) = cache.get(s, b, d) {
-                    debug_assert!(e.mask & REST_BIT == 0, "particle {i} overlaps");
-                    add_entry(&mut blocked, &mut area, &e);
-                    if caged(blocked | walls) {
-                        return None;
-                    }
-                }
-                Some(())
-            },
-        );
-        (blocked, area)
+            Some(walls),
+            |b, d| cache.get(s, b, d),
+        )
     }
 
     /// Checks (debug builds) the contacts `found` that the list scan of particle `i`
@@ -1406,20 +1431,15 @@ impl Bed {
     ) {
         let s = self.shape_of[i];
         let ns = self.cache.shapes.len();
-        let (mut blocked, mut area) = (0u32, [0u64; 6]);
-        for_candidates(
+        let whole = list_contacts(
             &self.nbrs[i],
             |j| view[j],
             view[i],
             &self.touch[s * ns..(s + 1) * ns],
-            |b, d| {
-                if let (Some(e), _) = self.cache.lookup(s, b, d) {
-                    add_entry(&mut blocked, &mut area, &e);
-                }
-                Some(())
-            },
+            None,
+            |b, d| self.cache.lookup(s, b, d).0,
         );
-        assert_eq!((blocked, area), full, "neighbour list of {i} incomplete");
+        assert_eq!(whole, full, "neighbour list of {i} incomplete");
         let walls = self.wall_mask(s, self.pos[i][2]);
         if caged(found.0 | walls) {
             assert!(
@@ -1509,7 +1529,7 @@ impl Bed {
                     let a = area[k] as usize;
                     let factor = match self.force_factor.get(a) {
                         Some(&v) => v,
-                        None => ce * (a as f64 / 6.0).sqrt() * sv,
+                        None => force_factor(ce, sv, a),
                     };
                     let pk = factor * noise.speed(id, k);
                     let ax = k / 2;
@@ -1732,27 +1752,19 @@ impl Bed {
                     }
                 }
                 let walls = this.wall_mask(s, this.pos[i][2]);
-                let mut blocked = 0u32;
-                let mut area = [0u64; 6];
                 let at = &view;
-                for_candidates(
+                let (blocked, area) = list_contacts(
                     &this.nbrs[i],
                     |j| at[j],
                     up,
                     touch,
+                    Some(walls),
                     |b, d| {
                         let (e, computed) = this.cache.lookup(s, b, d);
                         if computed {
                             done.entries.push((s as u32, b as u32, d));
                         }
-                        if let Some(e) = e {
-                            debug_assert!(e.mask & REST_BIT == 0, "particle {i} overlaps");
-                            add_entry(&mut blocked, &mut area, &e);
-                            if caged(blocked | walls) {
-                                return None;
-                            }
-                        }
-                        Some(())
+                        e
                     },
                 );
                 #[cfg(debug_assertions)]
