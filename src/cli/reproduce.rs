@@ -76,6 +76,11 @@ pub struct ReproduceArgs {
     /// Run only these studies (comma-separated) [default: all].
     #[arg(long, value_enum, value_delimiter = ',', value_name = "STUDY")]
     pub studies: Vec<Study>,
+    /// Run only the runs whose case contains this text (the cases are the table's second
+    /// column, e.g. `--case "n 1.5, cof 0.7"`); repeat it for several [default: every
+    /// run of the studies].
+    #[arg(long = "case", value_name = "TEXT")]
+    pub cases: Vec<String>,
     /// Worker threads for the independent runs [default: all cores].
     #[arg(long)]
     pub threads: Option<usize>,
@@ -343,6 +348,28 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> anyhow::Result<Vec<RunSpec>>
         }
     }
     Ok(runs)
+}
+
+/// The runs whose case contains one of `cases` (all of them when `cases` is empty); an
+/// error, listing the cases, when a text matches no run.
+fn only_cases(runs: Vec<RunSpec>, cases: &[String]) -> anyhow::Result<Vec<RunSpec>> {
+    if cases.is_empty() {
+        return Ok(runs);
+    }
+    for c in cases {
+        anyhow::ensure!(
+            runs.iter().any(|r| r.case.contains(c.as_str())),
+            "--case: no run of these studies has \"{c}\" in its case; the cases are:\n{}",
+            runs.iter()
+                .map(|r| format!("  {}: {}", r.study, r.case))
+                .collect::<Vec<_>>()
+                .join("\n")
+        );
+    }
+    Ok(runs
+        .into_iter()
+        .filter(|r| cases.iter().any(|c| r.case.contains(c.as_str())))
+        .collect())
 }
 
 /// How a run's stop column spells the iteration cap.
@@ -632,7 +659,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     }
     s.measure = a.stop_on.measure();
     pack::checkpoint::interval(a.checkpoint_every)?;
-    let runs = plan(&s, a.seed, &a.studies)?;
+    let runs = only_cases(plan(&s, a.seed, &a.studies)?, &a.cases)?;
     std::fs::create_dir_all(a.out.join("runs"))
         .with_context(|| format!("cannot create the output folder {}", a.out.display()))?;
     let md_path = a.out.join("reproduce-paper.md");
@@ -734,6 +761,16 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         cempack::VERSION,
         cempack::calibrate::engine_id()
     ));
+    if !a.cases.is_empty() {
+        md.push_str(&format!(
+            "Only the runs whose case contains: {} (--case).\n\n",
+            a.cases
+                .iter()
+                .map(|c| format!("\"{c}\""))
+                .collect::<Vec<_>>()
+                .join(", ")
+        ));
+    }
     md.push_str(
         "| study | case | bulk phi | Z (Moore) | other | paper | iterations | stop | s |\n",
     );

@@ -652,6 +652,55 @@ fn reproduce_paper_runs_only_the_studies_asked_for() {
 }
 
 #[test]
+fn reproduce_paper_runs_only_the_cases_asked_for() {
+    let out = scratch("reproduce-cases");
+    let args = |cases: &[&str]| {
+        let mut a = vec![
+            "reproduce-paper",
+            "--scale",
+            "tiny",
+            "--studies",
+            "fig8,fig9",
+            "--max-iterations",
+            "200",
+            "--window",
+            "50",
+            "--out",
+            out.to_str().unwrap(),
+            "--quiet",
+        ];
+        for c in cases {
+            a.extend(["--case", c]);
+        }
+        cempack(&a)
+    };
+    let o = args(&["RSA only", "Weibull, median 5 um, n 4, cof 0"]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let rows: Vec<Value> =
+        serde_json::from_slice(&std::fs::read(out.join("reproduce-paper.json")).unwrap()).unwrap();
+    let cases: Vec<&str> = rows.iter().map(|r| r["case"].as_str().unwrap()).collect();
+    assert_eq!(cases.len(), 2, "{cases:?}");
+    assert!(cases[0].starts_with("RSA only"), "{cases:?}");
+    assert!(
+        cases[1].starts_with("Weibull, median 5 um, n 4, cof 0 ("),
+        "{cases:?}"
+    );
+    let md = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        md.contains("Only the runs whose case contains: \"RSA only\", "),
+        "{md}"
+    );
+    // A text that no case contains is an error that lists the cases.
+    let bad = args(&["RSA only", "n 7"]);
+    assert!(!bad.status.success());
+    let e = stderr(&bad);
+    assert!(
+        e.contains("\"n 7\"") && e.contains("Fig. 9: Weibull"),
+        "{e}"
+    );
+}
+
+#[test]
 fn the_default_is_auto_and_finds_each_builtin_cement_table() {
     for cement in ["cement140", "cement141", "cement152"] {
         let o = cempack(&["generate", "--psd", cement, "--dry-run"]);
