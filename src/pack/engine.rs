@@ -210,8 +210,9 @@ const TOP_MOVES: u32 = z_moves(1);
 /// tests run several slabs).
 const PAR_MIN: usize = if cfg!(debug_assertions) { 16 } else { 256 };
 /// Fewer free-fall candidates than this have their horizons computed on the calling
-/// thread.
-const PAR_HORIZONS_MIN: usize = if cfg!(debug_assertions) { 4 } else { 64 };
+/// thread (about 135 an iteration on the benchmark: in parallel they took 1.56 s
+/// against 1.06 s here, the pool's wake-ups and spinning costing more than the work).
+const PAR_HORIZONS_MIN: usize = if cfg!(debug_assertions) { 4 } else { 1024 };
 
 /// A horizon computed in parallel: the horizon, the partners and the diagnostic counts.
 #[derive(Debug)]
@@ -231,11 +232,6 @@ struct SlabWork {
     waits: u64,
     stalls: u64,
 }
-
-/// The rank of the next particle a worker of the slab schedule will compute, alone on
-/// its cache line (the other workers poll it).
-#[repr(align(128))]
-struct NextRank(std::sync::atomic::AtomicU32);
 
 /// Sets the flag when dropped during a panic (a slab worker that fails stops the others
 /// from waiting for it forever).
@@ -1626,17 +1622,17 @@ impl Bed {
     /// free fall move first (they meet nobody this iteration). Every other particle
     /// belongs, for this iteration, to the worker of the x-slab its reference voxel is
     /// in; each worker computes its particles in rank order against its own copy of the
-    /// positions, in which its particles move as they are computed. Before a particle
-    /// near a slab edge is computed, its worker waits until each earlier-ranked particle
-    /// of another slab that it may meet has moved (each worker publishes the rank of its
-    /// next particle after every particle near an edge) and reads that particle's new
-    /// position. So every particle sees exactly the positions it sees in the sequential
-    /// order, for any number of workers. The moves then go into the cell grid and the
+    /// positions, in which its particles move as they are computed. A particle near a
+    /// slab edge is computed once each earlier-ranked particle of another slab that it
+    /// may meet is done (a flag per particle), and reads their new positions; until
+    /// then it is put off, with every later particle of its slab that may meet it, and
+    /// the worker goes on with the others. So every particle sees exactly the positions
+    /// it sees in the sequential order, for any number of workers. The moves then go into the cell grid and the
     /// z-profile in rank order, the pair entries the workers computed are stored, and
     /// the lists of the particles that drifted are rebuilt (see `refresh`).
     /// Returns the particles moved and those of them that fell without a computation.
     fn sweep(&mut self) -> (usize, usize) {
-        use std::sync::atomic::{AtomicBool, AtomicI32, AtomicU32, Ordering};
+        use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
         const NOBODY: u32 = u32::MAX;
         const STAY: u8 = u8::MAX;
         let n = self.pos.len();
@@ -1654,7 +1650,7 @@ impl Bed {
         // (`reach <= ext + 1/2` and the centres are at most 1/2 off the reference
         // voxels, for either rule), so both are within `ext_a + ext_b + 3` of the edge
         // between them: the margin below leaves 3 voxels to spare. Every particle that
-        // is waited for must be near an edge (its worker publishes only after those).
+        // is waited for must be near an edge (its worker raises flags only for those).
         let edge: Vec<i32> = (0..=k)
             .map(|o| (o * lx as usize).div_ceil(k) as i32)
             .collect();
@@ -1678,16 +1674,10 @@ impl Bed {
             mine[o].push(i as u32);
             active.push(i as u32);
         }
-        // Positions of the particles near an edge, published by their worker.
+        // Positions of the particles near an edge, published by their worker, and a
+        // flag per particle that its worker raises once it has computed it.
         let shared: Vec<[AtomicI32; 3]> = self.upos.iter().map(|u| u.map(AtomicI32::new)).collect();
-        let next_rank: Vec<NextRank> = mine
-            .iter()
-            .map(|m| {
-                NextRank(AtomicU32::new(
-                    m.first().map_or(NOBODY, |&i| self.rank[i as usize]),
-                ))
-            })
-            .collect();
+        let done: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
         let poisoned = AtomicBool::new(false);
         let this = &*self;
         let ns = this.cache.shapes.len();
@@ -1695,64 +1685,66 @@ impl Bed {
             // A worker that panics says so, so that the others stop waiting for it.
             let _guard = PanicSignal(&poisoned);
             let list = &mine[w];
-            let mut done = SlabWork {
+            let mut out = SlabWork {
                 moves: Vec::with_capacity(list.len()),
                 entries: Vec::new(),
                 waits: 0,
                 stalls: 0,
             };
+            // The worker's positions: its own particles move as they are computed;
+            // another slab's particle is set, before each particle near an edge is
+            // computed, to where that particle must see it.
             let mut view = this.upos.clone();
-            for (q, &i) in list.iter().enumerate() {
-                let i = i as usize;
-                if let Some(&next) = list.get(q + PREFETCH_AHEAD) {
-                    this.prefetch_list(next as usize);
+            // Particles put off (in rank order) with the particle of another slab
+            // they wait for (`NOBODY`: put off because they may meet an earlier one).
+            let mut later: std::collections::VecDeque<(u32, u32)> = Default::default();
+            let mut put_off = vec![false; n];
+            // Whether `i` may meet `j` (listed as `nb`) this iteration: centres within
+            // one move of touching at the iteration start.
+            let meets = |i: usize, nb: &Nb| {
+                let s = this.shape_of[i];
+                let d = listed_offset(nb, this.upos[nb.j as usize], this.upos[i]);
+                let (off, _, meet) = this.touch[s * ns + nb.shape as usize];
+                centre_r2(d, off) <= meet
+            };
+            // Before particle `i` near an edge is computed: the first earlier-ranked
+            // particle of another slab that it may meet and that is not done yet, or
+            // None when there is none; then `view` holds every other-slab particle
+            // that `i` may meet where `i` must see it (moved if it ranks before `i`,
+            // at its start if after).
+            let ready = |i: usize, view: &mut Vec<[i32; 3]>, waits: &mut u64| -> Option<u32> {
+                let ri = this.rank[i];
+                for nb in &this.nbrs[i] {
+                    let j = nb.j as usize;
+                    let o = owner[j];
+                    if o == w as u32 || o == NOBODY || !meets(i, nb) {
+                        continue;
+                    }
+                    if this.rank[j] > ri {
+                        view[j] = this.upos[j];
+                        continue;
+                    }
+                    debug_assert!(near_edge[j], "{j}, waited for, is not near an edge");
+                    *waits += 1;
+                    if !done[j].load(Ordering::Acquire) {
+                        return Some(j as u32);
+                    }
+                    let a = &shared[j];
+                    view[j] = [
+                        a[0].load(Ordering::Relaxed),
+                        a[1].load(Ordering::Relaxed),
+                        a[2].load(Ordering::Relaxed),
+                    ];
                 }
+                None
+            };
+            let compute = |i: usize, view: &mut Vec<[i32; 3]>, out: &mut SlabWork| {
                 let s = this.shape_of[i];
                 let up = this.upos[i];
                 let touch = &this.touch[s * ns..(s + 1) * ns];
-                if near_edge[i] {
-                    let ri = this.rank[i];
-                    for nb in &this.nbrs[i] {
-                        let j = nb.j as usize;
-                        let o = owner[j];
-                        if o == w as u32 || o == NOBODY || this.rank[j] > ri {
-                            continue;
-                        }
-                        // Within one move of touching (centres at the iteration start)?
-                        let d = listed_offset(nb, this.upos[j], up);
-                        let (off, _, meet) = touch[nb.shape as usize];
-                        if centre_r2(d, off) > meet {
-                            continue;
-                        }
-                        debug_assert!(near_edge[j], "{j}, waited for, is not near an edge");
-                        let rj = this.rank[j];
-                        done.waits += 1;
-                        let mut spins = 0u32;
-                        while next_rank[o as usize].0.load(Ordering::Acquire) <= rj {
-                            if spins == 0 {
-                                done.stalls += 1;
-                            }
-                            assert!(
-                                !poisoned.load(Ordering::Relaxed),
-                                "another slab worker panicked"
-                            );
-                            if spins < 4096 {
-                                std::hint::spin_loop();
-                                spins += 1;
-                            } else {
-                                std::thread::yield_now();
-                            }
-                        }
-                        let a = &shared[j];
-                        view[j] = [
-                            a[0].load(Ordering::Relaxed),
-                            a[1].load(Ordering::Relaxed),
-                            a[2].load(Ordering::Relaxed),
-                        ];
-                    }
-                }
                 let walls = this.wall_mask(s, this.pos[i][2]);
-                let at = &view;
+                let at = &*view;
+                let entries = &mut out.entries;
                 let (blocked, area) = list_contacts(
                     &this.nbrs[i],
                     |j| at[j],
@@ -1762,7 +1754,7 @@ impl Bed {
                     |b, d| {
                         let (e, computed) = this.cache.lookup(s, b, d);
                         if computed {
-                            done.entries.push((s as u32, b as u32, d));
+                            entries.push((s as u32, b as u32, d));
                         }
                         e
                     },
@@ -1773,8 +1765,8 @@ impl Bed {
                     // (about 20 particles an iteration, in turn).
                     let every = n / 20 + 1;
                     if i % every == this.t as usize % every {
-                        let full = this.contacts_by_scan(i, &view);
-                        this.check_contacts(i, &view, (blocked, area), full);
+                        let full = this.contacts_by_scan(i, at);
+                        this.check_contacts(i, at, (blocked, area), full);
                     }
                 }
                 let (chosen, quiet) = this.decide(i, blocked, area);
@@ -1788,17 +1780,78 @@ impl Bed {
                         }
                     }
                 }
-                done.moves
+                if near_edge[i] {
+                    done[i].store(true, Ordering::Release);
+                }
+                out.moves
                     .push((i as u32, chosen.map_or(STAY, |m| m as u8), quiet));
-                // Only particles near an edge are waited for: publishing after them
-                // (and at the end) is enough, and the published rank is never past an
-                // unfinished particle.
-                if near_edge[i] || q + 1 == list.len() {
-                    let next = list.get(q + 1).map_or(NOBODY, |&j| this.rank[j as usize]);
-                    next_rank[w].0.store(next, Ordering::Release);
+            };
+            let mut q = 0;
+            loop {
+                // The particles put off, in rank order, as long as the first can go.
+                while let Some(&(i, on)) = later.front() {
+                    if on != NOBODY && !done[on as usize].load(Ordering::Acquire) {
+                        break;
+                    }
+                    let i = i as usize;
+                    if near_edge[i] {
+                        if let Some(j) = ready(i, &mut view, &mut out.waits) {
+                            later[0].1 = j;
+                            break;
+                        }
+                    }
+                    later.pop_front();
+                    put_off[i] = false;
+                    compute(i, &mut view, &mut out);
+                }
+                let Some(&i) = list.get(q) else {
+                    let Some(&(_, on)) = later.front() else {
+                        break;
+                    };
+                    // Nothing else to do: wait for the particle the first one waits for.
+                    let mut spins = 0u32;
+                    while !done[on as usize].load(Ordering::Acquire) {
+                        assert!(
+                            !poisoned.load(Ordering::Relaxed),
+                            "another slab worker panicked"
+                        );
+                        if spins < 4096 {
+                            std::hint::spin_loop();
+                            spins += 1;
+                        } else {
+                            std::thread::yield_now();
+                        }
+                    }
+                    continue;
+                };
+                q += 1;
+                if let Some(&next) = list.get(q + PREFETCH_AHEAD - 1) {
+                    this.prefetch_list(next as usize);
+                }
+                let i = i as usize;
+                // A particle that may meet one put off waits behind it (it must see it
+                // moved); one that waits for another slab is put off.
+                let behind = !later.is_empty()
+                    && this.nbrs[i]
+                        .iter()
+                        .any(|nb| put_off[nb.j as usize] && meets(i, nb));
+                let on = if behind {
+                    Some(NOBODY)
+                } else if near_edge[i] {
+                    ready(i, &mut view, &mut out.waits)
+                } else {
+                    None
+                };
+                match on {
+                    Some(on) => {
+                        out.stalls += 1;
+                        later.push_back((i as u32, on));
+                        put_off[i] = true;
+                    }
+                    None => compute(i, &mut view, &mut out),
                 }
             }
-            done
+            out
         };
         let slabs: Vec<SlabWork> = std::thread::scope(|scope| {
             let work = &work;
