@@ -233,6 +233,14 @@ struct SlabWork {
     stalls: u64,
 }
 
+/// What a slab worker publishes of a particle near an edge once it has computed it:
+/// its position, then the flag.
+#[derive(Default)]
+struct Published {
+    p: [std::sync::atomic::AtomicI32; 3],
+    done: std::sync::atomic::AtomicBool,
+}
+
 /// Sets the flag when dropped during a panic (a slab worker that fails stops the others
 /// from waiting for it forever).
 struct PanicSignal<'a>(&'a std::sync::atomic::AtomicBool);
@@ -1632,7 +1640,7 @@ impl Bed {
     /// the lists of the particles that drifted are rebuilt (see `refresh`).
     /// Returns the particles moved and those of them that fell without a computation.
     fn sweep(&mut self) -> (usize, usize) {
-        use std::sync::atomic::{AtomicBool, AtomicI32, Ordering};
+        use std::sync::atomic::{AtomicBool, Ordering};
         const NOBODY: u32 = u32::MAX;
         const STAY: u8 = u8::MAX;
         let n = self.pos.len();
@@ -1657,6 +1665,9 @@ impl Bed {
         let ext_max = self.cache.shapes.iter().map(|sh| sh.ext).max().unwrap_or(0);
         let mut owner = vec![NOBODY; n];
         let mut near_edge = vec![false; n];
+        // A particle near an edge: its place on its worker's board.
+        let mut slot = vec![NOBODY; n];
+        let mut on_board = vec![0u32; k];
         let mut mine: Vec<Vec<u32>> = vec![Vec::with_capacity(n / k + 1); k];
         let mut active: Vec<u32> = Vec::with_capacity(n);
         for r in 0..n {
@@ -1671,13 +1682,21 @@ impl Bed {
             owner[i] = o as u32;
             let margin = self.cache.shapes[self.shape_of[i]].ext + ext_max + 6;
             near_edge[i] = x - edge[o] <= margin || edge[o + 1] - 1 - x <= margin;
+            if near_edge[i] {
+                slot[i] = on_board[o];
+                on_board[o] += 1;
+            }
             mine[o].push(i as u32);
             active.push(i as u32);
         }
-        // Positions of the particles near an edge, published by their worker, and a
-        // flag per particle that its worker raises once it has computed it.
-        let shared: Vec<[AtomicI32; 3]> = self.upos.iter().map(|u| u.map(AtomicI32::new)).collect();
-        let done: Vec<AtomicBool> = (0..n).map(|_| AtomicBool::new(false)).collect();
+        // Per worker, its particles near an edge in rank order: the position and the
+        // flag it publishes once it has computed one (each worker writes only its own
+        // board, so that the workers do not write to the same cache lines).
+        let board: Vec<Vec<Published>> = on_board
+            .iter()
+            .map(|&c| (0..c).map(|_| Published::default()).collect())
+            .collect();
+        let published = |j: usize| &board[owner[j] as usize][slot[j] as usize];
         let poisoned = AtomicBool::new(false);
         let this = &*self;
         let ns = this.cache.shapes.len();
@@ -1726,10 +1745,11 @@ impl Bed {
                     }
                     debug_assert!(near_edge[j], "{j}, waited for, is not near an edge");
                     *waits += 1;
-                    if !done[j].load(Ordering::Acquire) {
+                    let b = published(j);
+                    if !b.done.load(Ordering::Acquire) {
                         return Some(j as u32);
                     }
-                    let a = &shared[j];
+                    let a = &b.p;
                     view[j] = [
                         a[0].load(Ordering::Relaxed),
                         a[1].load(Ordering::Relaxed),
@@ -1772,16 +1792,14 @@ impl Bed {
                 let (chosen, quiet) = this.decide(i, blocked, area);
                 if let Some(m) = chosen {
                     let mv = MOVES[m];
-                    let np = [up[0] + mv[0], up[1] + mv[1], up[2] + mv[2]];
-                    view[i] = np;
-                    if near_edge[i] {
-                        for a in 0..3 {
-                            shared[i][a].store(np[a], Ordering::Relaxed);
-                        }
-                    }
+                    view[i] = [up[0] + mv[0], up[1] + mv[1], up[2] + mv[2]];
                 }
                 if near_edge[i] {
-                    done[i].store(true, Ordering::Release);
+                    let b = published(i);
+                    for a in 0..3 {
+                        b.p[a].store(view[i][a], Ordering::Relaxed);
+                    }
+                    b.done.store(true, Ordering::Release);
                 }
                 out.moves
                     .push((i as u32, chosen.map_or(STAY, |m| m as u8), quiet));
@@ -1790,7 +1808,7 @@ impl Bed {
             loop {
                 // The particles put off, in rank order, as long as the first can go.
                 while let Some(&(i, on)) = later.front() {
-                    if on != NOBODY && !done[on as usize].load(Ordering::Acquire) {
+                    if on != NOBODY && !published(on as usize).done.load(Ordering::Acquire) {
                         break;
                     }
                     let i = i as usize;
@@ -1810,7 +1828,7 @@ impl Bed {
                     };
                     // Nothing else to do: wait for the particle the first one waits for.
                     let mut spins = 0u32;
-                    while !done[on as usize].load(Ordering::Acquire) {
+                    while !published(on as usize).done.load(Ordering::Acquire) {
                         assert!(
                             !poisoned.load(Ordering::Relaxed),
                             "another slab worker panicked"
