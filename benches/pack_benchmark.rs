@@ -151,7 +151,7 @@ fn main() {
     }
     let run = t1.elapsed().as_secs_f64();
     eprintln!(
-        "diag [horizon tries, wall, falling-near, active-near, ok, sum h; slab iterations, particles near a slab edge, waits for another slab, waits that found it behind]: {:?}",
+        "diag [horizon tries, wall, falling-near, active-near, ok, sum h; slab iterations, particles near a slab edge, checks of another slab's particle, particles put off]: {:?}",
         bed.diag
     );
     let r = bed.finish();

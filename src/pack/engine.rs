@@ -183,7 +183,8 @@ pub struct Bed {
     /// Diagnostic counters of the free-fall bookkeeping: isolation tests, failed at a
     /// wall, failed near a falling body, failed near an active body, succeeded, and the
     /// sum of the horizons granted; of the slab schedule: iterations, particles near a
-    /// slab edge, waits for another slab, and waits that found it behind.
+    /// slab edge, checks of a particle of another slab that must be done first, and
+    /// particles put off.
     pub diag: [u64; 10],
 }
 
@@ -222,9 +223,9 @@ struct Horizon {
     diag: [u64; 6],
 }
 
-/// What one worker of [`Bed::sweep`] did: per particle (in rank order) its move
-/// (`u8::MAX`: none) and whether it was quiet; the pair entries it computed; waits for
-/// another slab, and those that found it behind.
+/// What one worker of [`Bed::sweep`] did: per particle (in the order computed) its
+/// move (`u8::MAX`: none) and whether it was quiet; the pair entries it computed;
+/// checks of a particle of another slab that must be done first, and particles put off.
 #[derive(Debug)]
 struct SlabWork {
     moves: Vec<(u32, u8, bool)>,
@@ -1635,9 +1636,10 @@ impl Bed {
     /// may meet is done (a flag per particle), and reads their new positions; until
     /// then it is put off, with every later particle of its slab that may meet it, and
     /// the worker goes on with the others. So every particle sees exactly the positions
-    /// it sees in the sequential order, for any number of workers. The moves then go into the cell grid and the
-    /// z-profile in rank order, the pair entries the workers computed are stored, and
-    /// the lists of the particles that drifted are rebuilt (see `refresh`).
+    /// it sees in the sequential order, for any number of workers. The moves then go
+    /// into the cell grid and the z-profile in rank order, the pair entries the workers
+    /// computed are stored, and the lists of the particles that drifted are rebuilt (see
+    /// `refresh`).
     /// Returns the particles moved and those of them that fell without a computation.
     fn sweep(&mut self) -> (usize, usize) {
         use std::sync::atomic::{AtomicBool, Ordering};
