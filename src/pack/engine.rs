@@ -225,13 +225,14 @@ struct Horizon {
 
 /// What one worker of [`Bed::sweep`] did: per particle (in the order computed) its
 /// move (`u8::MAX`: none) and whether it was quiet; the pair entries it computed;
-/// checks of a particle of another slab that must be done first, and particles put off.
+/// checks of a particle of another slab that must be done first (a particle put off
+/// counts its checks again each time it is tried), and particles put off.
 #[derive(Debug)]
 struct SlabWork {
     moves: Vec<(u32, u8, bool)>,
     entries: Vec<(u32, u32, [i32; 3])>,
-    waits: u64,
-    stalls: u64,
+    checks: u64,
+    put_off: u64,
 }
 
 /// What a slab worker publishes of a particle near an edge once it has computed it:
@@ -1630,16 +1631,16 @@ impl Bed {
     /// iteration" and "Slab schedule" in `formats/engine.md`). The particles in provable
     /// free fall move first (they meet nobody this iteration). Every other particle
     /// belongs, for this iteration, to the worker of the x-slab its reference voxel is
-    /// in; each worker computes its particles in rank order against its own copy of the
-    /// positions, in which its particles move as they are computed. A particle near a
-    /// slab edge is computed once each earlier-ranked particle of another slab that it
-    /// may meet is done (a flag per particle), and reads their new positions; until
-    /// then it is put off, with every later particle of its slab that may meet it, and
-    /// the worker goes on with the others. So every particle sees exactly the positions
-    /// it sees in the sequential order, for any number of workers. The moves then go
-    /// into the cell grid and the z-profile in rank order, the pair entries the workers
-    /// computed are stored, and the lists of the particles that drifted are rebuilt (see
-    /// `refresh`).
+    /// in; each worker takes its particles in rank order and computes them against its
+    /// own copy of the positions, in which its particles move as they are computed. A
+    /// particle near a slab edge is computed once each earlier-ranked particle of
+    /// another slab that it may meet is done (a flag per particle), and reads their new
+    /// positions; until then it is put off, with every later particle of its slab that
+    /// may meet it, and the worker goes on with the others. So every particle sees
+    /// exactly the positions it sees in the sequential order, for any number of
+    /// workers. The moves then go into the cell grid and the z-profile in rank order,
+    /// the pair entries the workers computed are stored, and the lists of the particles
+    /// that drifted are rebuilt (see `refresh`).
     /// Returns the particles moved and those of them that fell without a computation.
     fn sweep(&mut self) -> (usize, usize) {
         use std::sync::atomic::{AtomicBool, Ordering};
@@ -1709,8 +1710,8 @@ impl Bed {
             let mut out = SlabWork {
                 moves: Vec::with_capacity(list.len()),
                 entries: Vec::new(),
-                waits: 0,
-                stalls: 0,
+                checks: 0,
+                put_off: 0,
             };
             // The worker's positions: its own particles move as they are computed;
             // another slab's particle is set, before each particle near an edge is
@@ -1733,7 +1734,7 @@ impl Bed {
             // None when there is none; then `view` holds every other-slab particle
             // that `i` may meet where `i` must see it (moved if it ranks before `i`,
             // at its start if after).
-            let ready = |i: usize, view: &mut Vec<[i32; 3]>, waits: &mut u64| -> Option<u32> {
+            let ready = |i: usize, view: &mut Vec<[i32; 3]>, checks: &mut u64| -> Option<u32> {
                 let ri = this.rank[i];
                 for nb in &this.nbrs[i] {
                     let j = nb.j as usize;
@@ -1746,7 +1747,7 @@ impl Bed {
                         continue;
                     }
                     debug_assert!(near_edge[j], "{j}, waited for, is not near an edge");
-                    *waits += 1;
+                    *checks += 1;
                     let b = published(j);
                     if !b.done.load(Ordering::Acquire) {
                         return Some(j as u32);
@@ -1815,7 +1816,7 @@ impl Bed {
                     }
                     let i = i as usize;
                     if near_edge[i] {
-                        if let Some(j) = ready(i, &mut view, &mut out.waits) {
+                        if let Some(j) = ready(i, &mut view, &mut out.checks) {
                             later[0].1 = j;
                             break;
                         }
@@ -1858,13 +1859,13 @@ impl Bed {
                 let on = if behind {
                     Some(NOBODY)
                 } else if near_edge[i] {
-                    ready(i, &mut view, &mut out.waits)
+                    ready(i, &mut view, &mut out.checks)
                 } else {
                     None
                 };
                 match on {
                     Some(on) => {
-                        out.stalls += 1;
+                        out.put_off += 1;
                         later.push_back((i as u32, on));
                         put_off[i] = true;
                     }
@@ -1893,8 +1894,8 @@ impl Bed {
             for &(a, b, d) in &slab.entries {
                 self.cache.get(a as usize, b as usize, d);
             }
-            self.diag[8] += slab.waits;
-            self.diag[9] += slab.stalls;
+            self.diag[8] += slab.checks;
+            self.diag[9] += slab.put_off;
         }
         self.diag[6] += 1;
         self.diag[7] += near_edge.iter().filter(|&&e| e).count() as u64;
