@@ -153,6 +153,7 @@ pub struct Bed {
     /// Rank of each particle in the order of the current iteration.
     rank: Vec<u32>,
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
+    crew: Option<Crew>,
     workers: usize,
     /// `LIST_GAP`, or `SWEEP_LIST_GAP` with more than one worker.
     list_gap: i32,
@@ -241,6 +242,150 @@ struct SlabWork {
 struct Published {
     p: [std::sync::atomic::AtomicI32; 3],
     done: std::sync::atomic::AtomicBool,
+}
+
+/// Threads kept between iterations for the slab schedule's workers 1..k (worker 0 is
+/// the calling thread): a spawn and join per iteration cost ~120 us, a wake-up ~7 us.
+struct Crew {
+    shared: std::sync::Arc<CrewShared>,
+    handles: Vec<std::thread::JoinHandle<()>>,
+}
+
+type Job = *const (dyn Fn(usize) + Sync + 'static);
+
+struct CrewShared {
+    job: std::sync::Mutex<(u64, Option<SendJob>)>,
+    wake: std::sync::Condvar,
+    pending: std::sync::atomic::AtomicUsize,
+    /// The first panic of a helper in this run, handed on to the caller.
+    panic: std::sync::Mutex<Option<Box<dyn std::any::Any + Send>>>,
+    /// A run is going on (runs must not overlap: the job's lifetime is erased).
+    busy: std::sync::atomic::AtomicBool,
+    caller: std::sync::Mutex<Option<std::thread::Thread>>,
+    quit: std::sync::atomic::AtomicBool,
+}
+
+#[derive(Clone, Copy)]
+struct SendJob(Job);
+unsafe impl Send for SendJob {}
+
+impl std::fmt::Debug for Crew {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Crew({})", self.handles.len())
+    }
+}
+
+impl Crew {
+    fn new(helpers: usize) -> Result<Crew> {
+        use std::sync::atomic::Ordering;
+        let shared = std::sync::Arc::new(CrewShared {
+            job: std::sync::Mutex::new((0, None)),
+            wake: std::sync::Condvar::new(),
+            pending: std::sync::atomic::AtomicUsize::new(0),
+            panic: std::sync::Mutex::new(None),
+            busy: std::sync::atomic::AtomicBool::new(false),
+            caller: std::sync::Mutex::new(None),
+            quit: std::sync::atomic::AtomicBool::new(false),
+        });
+        let mut crew = Crew {
+            shared: shared.clone(),
+            handles: Vec::with_capacity(helpers),
+        };
+        for w in 1..=helpers {
+            let sh = shared.clone();
+            let handle = std::thread::Builder::new()
+                .name(format!("cempack-slab-{w}"))
+                .spawn(move || {
+                    let mut seen = 0u64;
+                    loop {
+                        let job = {
+                            let mut g = sh.job.lock().unwrap();
+                            while g.0 == seen && !sh.quit.load(Ordering::Acquire) {
+                                g = sh.wake.wait(g).unwrap();
+                            }
+                            if sh.quit.load(Ordering::Acquire) {
+                                return;
+                            }
+                            seen = g.0;
+                            g.1.expect("a job with the new epoch")
+                        };
+                        // SAFETY: `run` waits until `pending` is 0 before the job ends.
+                        let f = unsafe { &*job.0 };
+                        if let Err(e) =
+                            std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| f(w)))
+                        {
+                            sh.panic.lock().unwrap().get_or_insert(e);
+                        }
+                        if sh.pending.fetch_sub(1, Ordering::AcqRel) == 1 {
+                            if let Some(t) = sh.caller.lock().unwrap().as_ref() {
+                                t.unpark();
+                            }
+                        }
+                    }
+                })
+                // A crew that could not start all its threads ends the ones it started
+                // (its Drop).
+                .map_err(|e| {
+                    Error::invalid("threads", format!("cannot start a worker thread: {e}"))
+                })?;
+            crew.handles.push(handle);
+        }
+        Ok(crew)
+    }
+
+    /// `f(0)` on the calling thread and `f(w)` on helper `w`, all at once; returns when
+    /// every call has returned (panics after them if one of the helpers' did).
+    fn run(&self, f: &(dyn Fn(usize) + Sync)) {
+        use std::sync::atomic::Ordering;
+        struct WaitAll<'a>(&'a CrewShared);
+        impl Drop for WaitAll<'_> {
+            fn drop(&mut self) {
+                while self.0.pending.load(Ordering::Acquire) != 0 {
+                    std::thread::park();
+                }
+                self.0.job.lock().unwrap().1 = None;
+                self.0.busy.store(false, Ordering::Release);
+            }
+        }
+        let sh = &*self.shared;
+        assert!(
+            !sh.busy.swap(true, Ordering::AcqRel),
+            "Crew::run called while another run is going on"
+        );
+        *sh.caller.lock().unwrap() = Some(std::thread::current());
+        sh.pending.store(self.handles.len(), Ordering::Release);
+        // SAFETY: the lifetime is erased only until `WaitAll` has seen every helper done.
+        let job: Job = unsafe { std::mem::transmute::<&(dyn Fn(usize) + Sync), Job>(f) };
+        {
+            let mut g = sh.job.lock().unwrap();
+            g.0 += 1;
+            g.1 = Some(SendJob(job));
+        }
+        sh.wake.notify_all();
+        let wait = WaitAll(sh);
+        f(0);
+        drop(wait);
+        // (Taken first: the lock must not be held while the panic unwinds.)
+        let panic = sh.panic.lock().unwrap().take();
+        if let Some(e) = panic {
+            std::panic::resume_unwind(e);
+        }
+    }
+}
+
+impl Drop for Crew {
+    fn drop(&mut self) {
+        self.shared
+            .quit
+            .store(true, std::sync::atomic::Ordering::Release);
+        {
+            let _g = self.shared.job.lock().unwrap();
+        }
+        self.shared.wake.notify_all();
+        for h in self.handles.drain(..) {
+            let _ = h.join();
+        }
+    }
 }
 
 /// Sets the flag when dropped during a panic (a slab worker that fails stops the others
@@ -1116,6 +1261,7 @@ impl Bed {
             touch: Vec::new(),
             rank: Vec::new(),
             pool: None,
+            crew: None,
             workers: 1,
             list_gap: LIST_GAP,
             falling: Vec::new(),
@@ -1164,6 +1310,7 @@ impl Bed {
         }
         if bed.workers > 1 {
             bed.list_gap = SWEEP_LIST_GAP;
+            bed.crew = Some(Crew::new(bed.workers - 1)?);
         }
         Ok((bed, counts))
     }
@@ -1874,17 +2021,20 @@ impl Bed {
             }
             out
         };
-        let slabs: Vec<SlabWork> = std::thread::scope(|scope| {
-            let work = &work;
-            let others: Vec<_> = (1..k).map(|w| scope.spawn(move || work(w))).collect();
-            let mut all = vec![work(0)];
-            all.extend(
-                others
-                    .into_iter()
-                    .map(|h| h.join().expect("slab worker panicked")),
-            );
-            all
-        });
+        let slots: Vec<std::sync::Mutex<Option<SlabWork>>> =
+            (0..k).map(|_| std::sync::Mutex::new(None)).collect();
+        let job = |w: usize| {
+            let out = work(w);
+            *slots[w].lock().unwrap() = Some(out);
+        };
+        this.crew
+            .as_ref()
+            .expect("the slab workers' crew")
+            .run(&job);
+        let slabs: Vec<SlabWork> = slots
+            .into_iter()
+            .map(|m| m.into_inner().unwrap().expect("slab worker done"))
+            .collect();
         let mut choice = vec![STAY; n];
         for slab in &slabs {
             for &(i, c, quiet) in &slab.moves {
@@ -2631,6 +2781,43 @@ mod tests {
     use super::*;
     use crate::grain::Digitisation;
     use crate::pack::GrainClass;
+
+    /// The crew runs every call at once (each waits for the others), hands a helper's
+    /// panic, with its message, to the caller, and works on after it.
+    #[test]
+    fn crew_runs_every_worker_at_once_and_reports_a_panic() {
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        let crew = Crew::new(2).unwrap();
+        for round in 0..200 {
+            // Every worker waits for the others: this returns only if all three run at
+            // once.
+            let arrived = AtomicUsize::new(0);
+            let sum = AtomicUsize::new(0);
+            crew.run(&|w| {
+                arrived.fetch_add(1, Ordering::AcqRel);
+                while arrived.load(Ordering::Acquire) < 3 {
+                    std::thread::yield_now();
+                }
+                sum.fetch_add(w + round, Ordering::Relaxed);
+            });
+            assert_eq!(sum.load(Ordering::Relaxed), 3 + 3 * round);
+        }
+        let hit = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            crew.run(&|w| assert!(w != 2, "worker 2 fails"));
+        }));
+        let message = hit.expect_err("a helper's panic reaches the caller");
+        assert_eq!(
+            message.downcast_ref::<&str>().copied(),
+            Some("worker 2 fails")
+        );
+        // The crew still works after it, and dropping it ends its threads.
+        let ran = AtomicUsize::new(0);
+        crew.run(&|_| {
+            ran.fetch_add(1, Ordering::Relaxed);
+        });
+        assert_eq!(ran.load(Ordering::Relaxed), 3);
+        drop(crew);
+    }
 
     /// `best_move` picks what a running comparison in move order picks (the rule as
     /// first written: a higher score replaces the best, an equal one replaces it when
