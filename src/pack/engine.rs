@@ -163,6 +163,10 @@ pub struct Bed {
     lonely: Vec<bool>,
     cand: Vec<bool>,
     profile: Vec<i64>,
+    /// Per shape: the change of `profile` when the body rises by one voxel, from the
+    /// slice below its lowest (`-slices[0]` at `lo[2]`, ..., `slices[last]` one above
+    /// its top); a fall subtracts it one voxel lower.
+    rise: Vec<Vec<i64>>,
     height_sum: i64,
     t: u64,
     order: Vec<u32>,
@@ -550,16 +554,22 @@ fn for_candidates(
     touch: &[(i32, i64, i64)],
     mut f: impl FnMut(usize, [i32; 3]) -> Option<()>,
 ) -> Option<()> {
-    let mut batch = [(0u32, [0i32; 3]); CANDIDATE_BATCH];
+    // Not zeroed: filling 512 bytes for every contact analysis took ~3 % of the
+    // benchmark's run time (a `memset` call each).
+    let mut batch = [std::mem::MaybeUninit::<(u32, [i32; 3])>::uninit(); CANDIDATE_BATCH];
     for chunk in list.chunks(CANDIDATE_BATCH) {
         let mut n = 0;
         for nb in chunk {
             let d = listed_offset(nb, upos(nb.j as usize), up);
             let (off, bound, _) = touch[nb.shape as usize];
-            batch[n] = (nb.shape as u32, d);
+            // `n <= ` the entries before this one in the chunk, so `n < CANDIDATE_BATCH`.
+            batch[n].write((nb.shape as u32, d));
             n += (centre_r2(d, off) <= bound) as usize;
         }
-        for &(b, d) in &batch[..n] {
+        for e in &batch[..n] {
+            // SAFETY: slots 0..n were written in this chunk (slot `n` is written before
+            // `n` grows past it).
+            let (b, d) = unsafe { e.assume_init() };
             f(b as usize, d)?;
         }
     }
@@ -1270,6 +1280,7 @@ impl Bed {
             lonely: Vec::new(),
             cand: Vec::new(),
             profile: vec![0; dims[2] as usize],
+            rise: Vec::new(),
             height_sum: 0,
             t: 0,
             order: Vec::new(),
@@ -1312,6 +1323,17 @@ impl Bed {
             bed.list_gap = SWEEP_LIST_GAP;
             bed.crew = Some(Crew::new(bed.workers - 1)?);
         }
+        bed.rise = bed
+            .cache
+            .shapes
+            .iter()
+            .map(|sh| {
+                let c = |k: usize| sh.slices.get(k).map_or(0, |&v| v as i64);
+                (0..=sh.slices.len())
+                    .map(|k| k.checked_sub(1).map_or(0, c) - c(k))
+                    .collect()
+            })
+            .collect();
         Ok((bed, counts))
     }
 
@@ -1398,6 +1420,24 @@ impl Bed {
     }
 
     #[inline]
+    /// Move body of shape `s` at reference height `z` by `dz` (+-1) in the z-profile:
+    /// one pass over its slices (the same sums as removing it and adding it back).
+    fn move_profile(&mut self, s: usize, z: i32, dz: i32) {
+        let sh = &self.cache.shapes[s];
+        let rise = &self.rise[s];
+        if dz > 0 {
+            let z0 = (z + sh.lo[2]) as usize;
+            for (k, &c) in rise.iter().enumerate() {
+                self.profile[z0 + k] += c;
+            }
+        } else {
+            let z0 = (z + sh.lo[2] - 1) as usize;
+            for (k, &c) in rise.iter().enumerate() {
+                self.profile[z0 + k] -= c;
+            }
+        }
+    }
+
     fn add_profile(&mut self, s: usize, z: i32, sign: i64) {
         let sh = &self.cache.shapes[s];
         let z0 = (z + sh.lo[2]) as usize;
@@ -1517,8 +1557,7 @@ impl Bed {
         ];
         self.grid.update(i as u32, s, old, new);
         if m[2] != 0 {
-            self.add_profile(s, old[2], -1);
-            self.add_profile(s, new[2], 1);
+            self.move_profile(s, old[2], m[2]);
             self.height_sum += m[2] as i64;
         }
         self.pos[i] = new;
