@@ -141,6 +141,8 @@ pub struct Bed {
     /// per particle the stamp of the last rebuild whose old list held it and its place
     /// there, and per entry of the old list whether the new one keeps it.
     spare_list: Vec<Nb>,
+    /// Scratch of `refresh_one`: the neighbours new to a list.
+    fresh: Vec<Nb>,
     stamp: u32,
     old_seen: Vec<u32>,
     old_at: Vec<u32>,
@@ -1043,7 +1045,7 @@ impl Bed {
         self.anchor[i] = self.upos[i];
         let s = self.shape_of[i];
         let p = self.pos[i];
-        let old = std::mem::take(&mut self.nbrs[i]);
+        let mut old = std::mem::take(&mut self.nbrs[i]);
         let mut list = std::mem::take(&mut self.spare_list);
         list.clear();
         {
@@ -1093,14 +1095,17 @@ impl Bed {
                 self.old_at[j] = o as u32;
             }
         }
+        // The new list is the old one with the neighbours that left taken out and the
+        // new ones put in: a neighbour that stays keeps its place, so its back entry
+        // (whose hint points at that place) is not touched. Most neighbours stay, and
+        // each touch of another list is a cache miss.
         let mut kept = std::mem::take(&mut self.kept);
         kept.clear();
         kept.resize(old.len(), false);
-        // Neighbours that stay (found in `old`): point their back entries here; new
-        // ones: add them.
-        for (p, nb) in list.iter_mut().enumerate() {
+        let mut fresh = std::mem::take(&mut self.fresh);
+        fresh.clear();
+        for nb in &list {
             let j = nb.j as usize;
-            let back = nb.back(i, s, rev_of(p));
             let o = if self.old_seen[j] != stamp {
                 None
             } else if self.old_at[j] != MANY {
@@ -1109,23 +1114,10 @@ impl Bed {
             } else {
                 old.iter().position(|e| e.key() == nb.key())
             };
-            let other = &mut self.nbrs[j];
-            let q = if let Some(o) = o {
-                kept[o] = true;
-                find_entry(other, back.key(), old[o].rev).expect("neighbour lists are symmetric")
-            } else {
-                debug_assert!(
-                    !other.iter().any(|e| e.key() == back.key()),
-                    "lists of {i} and {j} are not symmetric"
-                );
-                other.push(back);
-                if other.len() > 2 * self.nbr_base[j] + 32 {
-                    self.pending.push(j as u32);
-                }
-                other.len() - 1
-            };
-            other[q].rev = back.rev;
-            nb.rev = rev_of(q);
+            match o {
+                Some(o) => kept[o] = true,
+                None => fresh.push(*nb),
+            }
         }
         // Neighbours that left: remove `i`'s back entry from their lists.
         for (o, nb) in old.iter().enumerate() {
@@ -1133,10 +1125,53 @@ impl Bed {
                 self.remove_entry(nb.j as usize, nb.back(i, s, NO_REV).key(), nb.rev);
             }
         }
+        // New neighbours: into the places of those that left, then at the end; each
+        // gets a back entry at the end of its list.
+        let mut holes = (0..old.len()).filter(|&o| !kept[o]).collect::<Vec<_>>();
+        holes.reverse();
+        for nb in fresh.drain(..) {
+            let j = nb.j as usize;
+            let q = holes.pop().unwrap_or(old.len());
+            let back = nb.back(i, s, rev_of(q));
+            let other = &mut self.nbrs[j];
+            debug_assert!(
+                !other.iter().any(|e| e.key() == back.key()),
+                "lists of {i} and {j} are not symmetric"
+            );
+            other.push(back);
+            let entry = Nb {
+                rev: rev_of(other.len() - 1),
+                ..nb
+            };
+            if other.len() > 2 * self.nbr_base[j] + 32 {
+                self.pending.push(j as u32);
+            }
+            if q == old.len() {
+                old.push(entry);
+            } else {
+                old[q] = entry;
+            }
+        }
+        // More left than came: close the places left, the highest first (so the last
+        // entry, which moves into the place, is never a place still to close), and
+        // point the moved entry's back entry at its new place.
+        for &q in &holes {
+            old.swap_remove(q);
+            if let Some(&m) = old.get(q) {
+                // (`m.j != i`: the query leaves `i`'s own images out.)
+                let j = m.j as usize;
+                let key = m.back(i, s, NO_REV).key();
+                let b =
+                    find_entry(&self.nbrs[j], key, m.rev).expect("neighbour lists are symmetric");
+                self.nbrs[j][b].rev = rev_of(q);
+                old[q].rev = rev_of(b);
+            }
+        }
         self.kept = kept;
-        self.nbr_base[i] = list.len();
-        self.nbrs[i] = list;
-        self.spare_list = old;
+        self.fresh = fresh;
+        self.nbr_base[i] = old.len();
+        self.nbrs[i] = old;
+        self.spare_list = list;
     }
 
     /// Remove the entry of key `key` from particle `j`'s list (it is there: the lists
@@ -1263,6 +1298,7 @@ impl Bed {
             nbrs: Vec::new(),
             nbr_base: Vec::new(),
             spare_list: Vec::new(),
+            fresh: Vec::new(),
             stamp: 0,
             old_seen: Vec::new(),
             old_at: Vec::new(),
@@ -1859,8 +1895,9 @@ impl Bed {
         let mut on_board = vec![0u32; k];
         let mut mine: Vec<Vec<u32>> = vec![Vec::with_capacity(n / k + 1); k];
         let mut active: Vec<u32> = Vec::with_capacity(n);
-        for r in 0..n {
-            let i = self.order[r] as usize;
+        // In particle order (the arrays read in turn, not at random): the falls, and
+        // every other particle's slab and whether it is near an edge.
+        for i in 0..n {
             if self.fall_skipped(i) {
                 moved += 1;
                 falling += 1;
@@ -1871,12 +1908,20 @@ impl Bed {
             owner[i] = o as u32;
             let margin = self.cache.shapes[self.shape_of[i]].ext + ext_max + 6;
             near_edge[i] = x - edge[o] <= margin || edge[o + 1] - 1 - x <= margin;
-            if near_edge[i] {
-                slot[i] = on_board[o];
+        }
+        // In rank order: each worker's list and board.
+        for &i in &self.order {
+            let o = owner[i as usize];
+            if o == NOBODY {
+                continue;
+            }
+            let o = o as usize;
+            if near_edge[i as usize] {
+                slot[i as usize] = on_board[o];
                 on_board[o] += 1;
             }
-            mine[o].push(i as u32);
-            active.push(i as u32);
+            mine[o].push(i);
+            active.push(i);
         }
         // Per worker, its particles near an edge in rank order: the position and the
         // flag it publishes once it has computed one (each worker writes only its own
