@@ -1055,7 +1055,7 @@ impl Bed {
             let ui = upos[i];
             let id = i as u32;
             let gap = self.list_gap;
-            self.grid.query(p, a.ext, gap, |r, d| {
+            self.grid.query(&self.pos, p, a.ext, gap, |r, d| {
                 if r.id == id {
                     return;
                 }
@@ -1496,7 +1496,7 @@ impl Bed {
     ) {
         let shapes = &self.cache.shapes;
         let a = &shapes[s];
-        self.grid.query_in(lists, p, a.ext, gap, |r, d| {
+        self.grid.query_in(&self.pos, lists, p, a.ext, gap, |r, d| {
             if Some(r.id) == skip && d == [0, 0, 0] {
                 return;
             }
@@ -1688,7 +1688,7 @@ impl Bed {
         let cache = &mut self.cache;
         let ext = cache.shapes[s].ext;
         let (mut b2, mut a2) = (0u32, [0u64; 6]);
-        self.grid.query(p, ext, INTERACT_GAP, |r, d| {
+        self.grid.query(&self.pos, p, ext, INTERACT_GAP, |r, d| {
             if r.id == id && d == [0, 0, 0] {
                 return;
             }
@@ -1832,13 +1832,6 @@ impl Bed {
             if let Some(&next) = self.order.get(k + PREFETCH_AHEAD) {
                 self.prefetch_list(next as usize);
             }
-            if let Some(&next) = self.order.get(k + 1) {
-                let j = next as usize;
-                self.grid
-                    .prefetch(next, self.shape_of[j], self.pos[j], false);
-            }
-            self.grid
-                .prefetch(i as u32, self.shape_of[i], self.pos[i], true);
             if self.fall_skipped(i) {
                 moved += 1;
                 falling += 1;

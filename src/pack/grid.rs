@@ -18,10 +18,11 @@
 //! visit the thousands of falling grains around it. One bit per cell and list says
 //! whether the list is empty; a query skips empty cells 64 at a time.
 
-/// A particle as stored in its cell: reference voxel, id and shape.
+/// A particle as stored in its cell: id and shape. Its reference voxel is read from
+/// the positions a query is given, so that a move within the cell (nine in ten on
+/// the paper's benchmark) does not touch the grid at all.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) struct Rec {
-    pub p: [i32; 3],
     pub id: u32,
     pub shape: u32,
 }
@@ -183,7 +184,6 @@ impl Grid {
             c,
             0,
             Rec {
-                p,
                 id,
                 shape: shape as u32,
             },
@@ -191,45 +191,16 @@ impl Grid {
         );
     }
 
-    /// Ask the memory system for what a later [`Grid::update`] of particle `id` (at
-    /// reference voxel `p`) reads: with `record` false the cell's list header, with
-    /// `record` true the record itself (the header should be in cache by then). No
-    /// effect on results.
-    #[inline(always)]
-    pub fn prefetch(&self, id: u32, shape: usize, p: [i32; 3], record: bool) {
-        #[cfg(not(target_arch = "x86_64"))]
-        let _ = (id, shape, p, record);
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            let l = &self.levels[self.level_of[shape]];
-            let c = Self::cell_of(l, p);
-            let w = self.list_of[id as usize] as usize;
-            let list = &l.cells[c][w];
-            let at: *const i8 = if record {
-                list.as_ptr().wrapping_add(self.slot[id as usize] as usize) as *const i8
-            } else {
-                list as *const Vec<Rec> as *const i8
-            };
-            // SAFETY: a prefetch is a hint; it never faults nor reads into the program.
-            unsafe { _mm_prefetch::<_MM_HINT_T0>(at) };
-        }
-    }
-
-    /// Move particle `id` from `old` to `new` (reference voxels inside the box).
+    /// Move particle `id` from `old` to `new` (reference voxels inside the box): a
+    /// move within its cell changes nothing here.
     #[inline]
     pub fn update(&mut self, id: u32, shape: usize, old: [i32; 3], new: [i32; 3]) {
-        let w = self.list_of[id as usize] as usize;
         let l = &mut self.levels[self.level_of[shape]];
         let a = Self::cell_of(l, old);
         let b = Self::cell_of(l, new);
-        if a == b {
-            let r = &mut l.cells[a][w][self.slot[id as usize] as usize];
-            assert_eq!(r.id, id, "particle {id} not where its slot says");
-            r.p = new;
-        } else {
-            let mut r = l.take(a, w, id, &mut self.slot);
-            r.p = new;
+        if a != b {
+            let w = self.list_of[id as usize] as usize;
+            let r = l.take(a, w, id, &mut self.slot);
             l.push(b, w, r, &mut self.slot);
         }
     }
@@ -252,16 +223,25 @@ impl Grid {
     /// Call `f(rec, d)` for every particle in the cells that can hold a reference voxel
     /// within `ext + emax(level) + gap` of `p` on every axis, with `d` the offset of its
     /// (periodic image's) reference voxel from `p`. Candidates farther away may be
-    /// reported too; the caller filters.
+    /// reported too; the caller filters. `pos` holds every particle's reference voxel,
+    /// the ones the grid was given (each in the cell the grid holds it in).
     #[inline]
-    pub fn query(&self, p: [i32; 3], ext: i32, gap: i32, f: impl FnMut(&Rec, [i32; 3])) {
-        self.query_in(Lists::All, p, ext, gap, f)
+    pub fn query(
+        &self,
+        pos: &[[i32; 3]],
+        p: [i32; 3],
+        ext: i32,
+        gap: i32,
+        f: impl FnMut(&Rec, [i32; 3]),
+    ) {
+        self.query_in(pos, Lists::All, p, ext, gap, f)
     }
 
     /// [`Grid::query`] over the given lists of every cell.
     #[inline]
     pub fn query_in(
         &self,
+        pos: &[[i32; 3]],
         lists: Lists,
         p: [i32; 3],
         ext: i32,
@@ -299,14 +279,8 @@ impl Grid {
                                     let cell = &l.cells[c];
                                     for w in lists.range() {
                                         for r in &cell[w] {
-                                            f(
-                                                r,
-                                                [
-                                                    r.p[0] + sx - p[0],
-                                                    r.p[1] + sy - p[1],
-                                                    r.p[2] - p[2],
-                                                ],
-                                            );
+                                            let q = pos[r.id as usize];
+                                            f(r, [q[0] + sx - p[0], q[1] + sy - p[1], q[2] - p[2]]);
                                         }
                                     }
                                 }
@@ -394,8 +368,7 @@ mod tests {
             let (p, ext, gap) = (pos[q], exts[shape[q]], round % 5);
             for lists in [Lists::All, Lists::Active, Lists::Falling] {
                 let mut got = Vec::new();
-                grid.query_in(lists, p, ext, gap, |r, d| {
-                    assert_eq!(r.p, pos[r.id as usize]);
+                grid.query_in(&pos, lists, p, ext, gap, |r, d| {
                     let e = exts[r.shape as usize];
                     if d.iter().all(|&v| v.abs() <= ext + e + gap) {
                         got.push((r.id, d));
