@@ -109,8 +109,8 @@ pub struct PackArgs {
     #[arg(long, default_value_t = 1)]
     pub seed: u64,
     /// Worker threads of the engine (its slab schedule, formats/engine.md); the bed is
-    /// identical for any value. On the 2-core session machine 2 threads were 1.25x as
-    /// fast as 1 on the paper's benchmark (16.1 s against 20.1 s) when nothing else
+    /// identical for any value. On the 2-core session machine 2 threads were 1.23x as
+    /// fast as 1 on the paper's benchmark (14.6 s against 18.0 s) when nothing else
     /// ran, and slower than 1 beside another busy job (76 s while `cargo test` ran:
     /// the workers spin while they wait for each other); batch studies run one bed
     /// per core.
