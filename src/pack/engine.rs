@@ -165,9 +165,9 @@ pub struct Bed {
     lonely: Vec<bool>,
     cand: Vec<bool>,
     profile: Vec<i64>,
-    /// Per shape: the change of `profile` when the body rises by one voxel, from the
-    /// slice below its lowest (`-slices[0]` at `lo[2]`, ..., `slices[last]` one above
-    /// its top); a fall subtracts it one voxel lower.
+    /// Per shape: the change of `profile` when the body rises by one voxel, from its
+    /// lowest slice (`-slices[0]`, at `lo[2]`) to the slice one above its top
+    /// (`slices[last]`); a fall subtracts it from one voxel lower.
     rise: Vec<Vec<i64>>,
     height_sum: i64,
     t: u64,
@@ -1455,9 +1455,9 @@ impl Bed {
             .collect()
     }
 
-    #[inline]
     /// Move body of shape `s` at reference height `z` by `dz` (+-1) in the z-profile:
     /// one pass over its slices (the same sums as removing it and adding it back).
+    #[inline]
     fn move_profile(&mut self, s: usize, z: i32, dz: i32) {
         let sh = &self.cache.shapes[s];
         let rise = &self.rise[s];
@@ -1474,6 +1474,7 @@ impl Bed {
         }
     }
 
+    #[inline]
     fn add_profile(&mut self, s: usize, z: i32, sign: i64) {
         let sh = &self.cache.shapes[s];
         let z0 = (z + sh.lo[2]) as usize;
