@@ -1,8 +1,9 @@
-//! Benchmark of the default job: cement140, w/c 0.40, 100^3 at 1 um, RSA, files written.
+//! Benchmark of the RSA job (`generate --method rsa`; the default job before `--method
+//! auto`): cement140, w/c 0.40, 100^3 at 1 um, files written.
 //!
 //! `cargo bench --bench generate` (release profile). Prints the median, min and max wall
 //! time of the library call plus the writes, over several runs. Peak memory is measured
-//! on the binary: `/usr/bin/time -v target/release/cempack generate --force --out DIR`.
+//! on the binary: `/usr/bin/time -v target/release/cempack generate --method rsa --force --out DIR`.
 
 use cempack::generate::{self, Job, OutputSpec};
 use std::time::Instant;
@@ -14,7 +15,7 @@ fn main() {
         .unwrap_or(11);
     let dir = std::env::temp_dir().join(format!("cempack-bench-{}", std::process::id()));
     let mut job: Job = generate::example_job([100, 100, 100], 0.40);
-    job.max_diameter_um = None; // the whole cement140 PSD, as the default job
+    job.max_diameter_um = None; // the whole cement140 PSD, as generate does
     let out = OutputSpec {
         dir: dir.clone(),
         name: "microstructure".into(),
@@ -35,7 +36,7 @@ fn main() {
     }
     times.sort_by(|a, b| a.total_cmp(b));
     println!(
-        "default job (cement140, w/c 0.40, 100^3, files written): median {:.3} s, min {:.3} s, max {:.3} s over {runs} runs",
+        "RSA job (cement140, w/c 0.40, 100^3, files written): median {:.3} s, min {:.3} s, max {:.3} s over {runs} runs",
         times[runs / 2],
         times[0],
         times[runs - 1]

@@ -24,10 +24,10 @@ use std::path::PathBuf;
 pub enum Scale {
     /// r = 3 spheres in small boxes: a smoke test of every study (seconds).
     Tiny,
-    /// r = 9 spheres with L/d = 11, PSD beds 100x100 (about 10 minutes on 2 cores).
+    /// r = 9 spheres with L/d = 11, PSD beds 100x100 (10-20 minutes on 2 cores).
     Reduced,
     /// The paper's sizes: 6000 spheres r = 9 in 400x400x2300, L/d up to 25, PSD beds
-    /// with L/d = 20, three seeds (Figs. 7, 8, 5: ~30 min on 2 cores; Fig. 9: ~20
+    /// with L/d = 20, three seeds (Figs. 7, 8, 5: ~30 min on 2 cores; Fig. 9: ~40-50
     /// CPU-hours, in pieces with --resume).
     Full,
 }
