@@ -26,7 +26,7 @@ case "${1:-}" in
     mkdir -p "$STATE"
     for f in "$OUT"/runs/*.json; do
       [ -e "$f" ] || continue
-      gzip -9 -c "$f" > "$STATE/$(basename "$f").gz"
+      gzip -9 -n -c "$f" > "$STATE/$(basename "$f").gz"
     done
     # A run that finished since has no checkpoint any more.
     for f in "$STATE"/*.ckpt.json.gz; do
