@@ -111,9 +111,9 @@ pub struct PackArgs {
     /// Worker threads of the engine (its slab schedule, formats/engine.md); the bed is
     /// identical for any value. On the 2-core session machine 2 threads were 1.23x as
     /// fast as 1 on the paper's benchmark (14.6 s against 18.0 s) when nothing else
-    /// ran, and 4x slower than 1 beside another busy job (110.7 s against 27.5 s, beside
-    /// two other busy threads: every step waits for both workers, and one of them is
-    /// often off its core); batch studies run one bed per core.
+    /// ran. Beside another busy job, where a worker is often off its core, the bed
+    /// moves to its one-worker loop by itself (33.6 s against 93.9 s before, 28.5 s on
+    /// 1 thread); batch studies run one bed per core.
     #[arg(long)]
     pub threads: Option<usize>,
     /// Iteration cap of the stop rule.

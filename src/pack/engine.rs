@@ -157,6 +157,9 @@ pub struct Bed {
     pool: Option<std::sync::Arc<rayon::ThreadPool>>,
     crew: Option<Crew>,
     workers: usize,
+    /// With several workers: the measured pace of the slab schedule and of the
+    /// one-worker loop, by which `step` picks one of them each iteration.
+    pace: Pace,
     /// `LIST_GAP`, or `SWEEP_LIST_GAP` with more than one worker.
     list_gap: i32,
     falling: Vec<bool>,
@@ -221,6 +224,112 @@ const PAR_MIN: usize = if cfg!(debug_assertions) { 16 } else { 256 };
 /// thread (about 135 an iteration on the benchmark: in parallel they took 1.56 s
 /// against 1.06 s here, the pool's wake-ups and spinning costing more than the work).
 const PAR_HORIZONS_MIN: usize = if cfg!(debug_assertions) { 4 } else { 1024 };
+
+/// How a bed with several workers picks, each iteration, between the slab schedule
+/// ([`Bed::sweep`]) and the one-worker loop ([`Bed::sequential`]), which give the same
+/// bed: by the wall time of recent iterations. The schedule picked is timed every
+/// iteration (a running mean). The other is tried for one iteration, which replaces
+/// its stale figure, once the wall time since its last try reaches `wait` times that
+/// figure, or at once when the running mean of the pick exceeds it by `PACE_MARGIN`.
+/// A try that beats the pick by the margin becomes the pick (and `wait` starts again
+/// from `PACE_WAIT_MIN`); one that does not doubles `wait`, up to `PACE_WAIT_MAX`. So
+/// on a quiet machine the tries cost well under 1 % of the run, and beside another
+/// busy job, where a worker is often off its core and the other waits for it, the bed
+/// goes on on one worker within a few iterations (formats/engine.md, "Threads on a
+/// busy machine").
+#[derive(Debug, Clone, PartialEq)]
+struct Pace {
+    /// Seconds per iteration of the slab schedule and of the one-worker loop (0: not
+    /// measured yet).
+    slab: f64,
+    one: f64,
+    /// The schedule picked (true: the slabs).
+    slabs: bool,
+    /// Wall seconds since the schedule not picked was last tried.
+    since_try: f64,
+    /// The multiple of the other schedule's figure to wait before trying it again.
+    wait: f64,
+    /// Tests: alternate the two schedules instead.
+    alternate: bool,
+    /// Iterations run on each schedule (slabs, one worker).
+    runs: [u64; 2],
+}
+
+const PACE_WAIT_MIN: f64 = 16.0;
+const PACE_WAIT_MAX: f64 = 256.0;
+/// How much faster a schedule must be to replace the pick (against noisy iterations).
+const PACE_MARGIN: f64 = 1.2;
+
+impl Default for Pace {
+    fn default() -> Pace {
+        Pace {
+            slab: 0.0,
+            one: 0.0,
+            slabs: true,
+            since_try: 0.0,
+            wait: PACE_WAIT_MIN,
+            alternate: false,
+            runs: [0; 2],
+        }
+    }
+}
+
+impl Pace {
+    fn figure(&self, slab: bool) -> f64 {
+        if slab {
+            self.slab
+        } else {
+            self.one
+        }
+    }
+
+    /// The schedule of the next iteration (true: the slabs) and whether it is a try of
+    /// the one not picked.
+    fn pick(&self, t: u64) -> (bool, bool) {
+        if self.alternate {
+            return (t % 2 == 0, false);
+        }
+        if self.slab == 0.0 {
+            return (true, false);
+        }
+        if self.one == 0.0 {
+            return (false, false);
+        }
+        let (picked, other) = (self.figure(self.slabs), self.figure(!self.slabs));
+        if picked > PACE_MARGIN * other || self.since_try >= self.wait * other {
+            (!self.slabs, true)
+        } else {
+            (self.slabs, false)
+        }
+    }
+
+    /// Account an iteration of `secs` seconds on the schedule `slab` (`tried`: as a try
+    /// of the one not picked).
+    fn record(&mut self, slab: bool, tried: bool, secs: f64) {
+        self.runs[usize::from(!slab)] += 1;
+        let e = if slab { &mut self.slab } else { &mut self.one };
+        let first = *e == 0.0;
+        *e = if tried || first {
+            secs
+        } else {
+            *e + 0.25 * (secs - *e)
+        };
+        if first && self.slab > 0.0 && self.one > 0.0 {
+            self.slabs = self.slab <= self.one;
+        }
+        if tried {
+            if PACE_MARGIN * secs < self.figure(self.slabs) {
+                self.slabs = slab;
+                self.wait = PACE_WAIT_MIN;
+            } else {
+                self.wait = (2.0 * self.wait).min(PACE_WAIT_MAX);
+            }
+            self.since_try = 0.0;
+        } else {
+            self.since_try += secs;
+        }
+    }
+}
 
 /// A horizon computed in parallel: the horizon, the partners and the diagnostic counts.
 #[derive(Debug)]
@@ -1003,7 +1112,7 @@ impl Bed {
         for i in 0..n {
             self.refresh(i);
         }
-        self.update_horizons();
+        self.update_horizons(self.workers > 1);
     }
 
     /// Rebuild the neighbour list of particle `i` from the cell grid: every other body
@@ -1309,6 +1418,7 @@ impl Bed {
             pool: None,
             crew: None,
             workers: 1,
+            pace: Pace::default(),
             list_gap: LIST_GAP,
             falling: Vec::new(),
             fall_until: Vec::new(),
@@ -2187,13 +2297,23 @@ impl Bed {
         }
         let mut rng = self.noise.order_rng(self.t);
         shuffle(&mut self.order, &mut rng);
-        let (moved, falling) = if self.workers > 1 && n >= PAR_MIN {
+        let timed = self.workers > 1 && n >= PAR_MIN;
+        let (slab, tried) = if timed {
+            self.pace.pick(self.t)
+        } else {
+            (false, false)
+        };
+        let start = std::time::Instant::now();
+        let (moved, falling) = if slab {
             self.sweep()
         } else {
             self.sequential()
         };
         self.t += 1;
-        self.update_horizons();
+        self.update_horizons(slab);
+        if timed {
+            self.pace.record(slab, tried, start.elapsed().as_secs_f64());
+        }
         let (phi, h, deep) = self.quick_measures();
         self.history.push((phi, h, moved, deep));
         StepStats {
@@ -2536,8 +2656,9 @@ impl Bed {
     /// when one fails, the bound of the pair applies to the other, transitively (a
     /// falling candidate is a partner only within `INTERACT_GAP`). A falling particle
     /// that is not renewed clamps the falling bodies near it, which also bounds the
-    /// candidates that did not see it.
-    fn update_horizons(&mut self) {
+    /// candidates that did not see it. With `parallel`, the horizons of many
+    /// candidates are computed on the engine's pool.
+    fn update_horizons(&mut self, parallel: bool) {
         if !self.skip {
             return;
         }
@@ -2557,7 +2678,7 @@ impl Bed {
         }
         let mut hs = vec![0u64; n];
         let mut partners: Vec<(u32, u32, u64)> = Vec::new();
-        if self.workers > 1 && cands.len() >= PAR_HORIZONS_MIN {
+        if parallel && cands.len() >= PAR_HORIZONS_MIN {
             // Read-only horizons in parallel; one that needs a missing pair entry is
             // recomputed here (same result, fills the cache).
             let mut res: Vec<Option<Horizon>> = Vec::new();
@@ -3001,6 +3122,73 @@ mod tests {
             assert!(rebuilds > 100, "{rebuilds} rebuilds");
             assert!(multi, "no grain listed another at two periodic shifts");
         }
+    }
+
+    /// A bed on two workers whose iterations alternate between the slab schedule and
+    /// the one-worker loop, as the pace may pick them, moves exactly as the bed of one
+    /// worker (with debug assertions every contact analysis is also checked against a
+    /// scan of the grid, so a list the other schedule left short would fail it).
+    #[test]
+    fn alternating_schedules_give_the_one_worker_bed() {
+        let spec = BedSpec {
+            dims: [24, 24, 90],
+            resolution_um: 1.0,
+            digitisation: Digitisation::Paper,
+            classes: vec![
+                GrainClass { size: 4, count: 10 },
+                GrainClass { size: 2, count: 40 },
+                GrainClass { size: 1, count: 40 },
+            ],
+        };
+        let one_params = PackParams {
+            seed: 5,
+            threads: 1,
+            ..Default::default()
+        };
+        let two_params = PackParams {
+            threads: 2,
+            ..one_params.clone()
+        };
+        let mut one = Bed::from_rsa(&one_params, &spec).unwrap();
+        let mut two = Bed::from_rsa(&two_params, &spec).unwrap();
+        two.pace.alternate = true;
+        let mut moves = 0;
+        for t in 0..300 {
+            moves += one.step().moved;
+            two.step();
+            assert_eq!(one.pos, two.pos, "iteration {t}");
+        }
+        assert_eq!(two.pace.runs, [150, 150]);
+        assert!(moves > 3000, "{moves} moves");
+        two.check_no_overlap().unwrap();
+    }
+
+    /// The pace follows the load: slabs while they are faster, with rare tries of one
+    /// worker; one worker within a few iterations once the slabs take 4x as long (a
+    /// worker off its core); the slabs again once they are faster again. (Pure
+    /// arithmetic on given iteration times: no clock.)
+    #[test]
+    fn pace_picks_the_faster_schedule_and_follows_the_load() {
+        fn run(p: &mut Pace, slab: f64, one: f64, iterations: u64) -> [u64; 2] {
+            let before = p.runs;
+            for t in 0..iterations {
+                let (s, tried) = p.pick(t);
+                p.record(s, tried, if s { slab } else { one });
+            }
+            [p.runs[0] - before[0], p.runs[1] - before[1]]
+        }
+        let mut p = Pace::default();
+        // Quiet: a try every 256 x 1.25 s at most, after the first doublings.
+        let [_, tries] = run(&mut p, 1.0, 1.25, 100_000);
+        assert!((300..=340).contains(&tries), "{tries} tries of one worker");
+        // Busy: the running mean of the slabs (1.75 s after one iteration) passes 1.2 x
+        // one worker's figure, whose try then wins; then only tries of the slabs, after
+        // 16 x 4 s, 32 x 4 s, ... up to 256 x 4 s.
+        let [slabs, _] = run(&mut p, 4.0, 1.0, 10_000);
+        assert!((2..=20).contains(&slabs), "{slabs} slab iterations");
+        // Quiet again: the next try (after at most 256 x 4 s) finds the slabs faster.
+        let [_, ones] = run(&mut p, 1.0, 1.25, 10_000);
+        assert!(ones <= 830, "{ones} one-worker iterations");
     }
 
     /// A bed whose history has a flat bulk phi and a deep phi still rising by 1 % per
