@@ -3069,6 +3069,19 @@ mod tests {
         assert!(ties_seen > 10_000, "the cases exercise ties: {ties_seen}");
     }
 
+    /// A bed of paper-rule grains at 1 um/voxel: (size, count) per class.
+    fn paper_spec(dims: [usize; 3], classes: &[(u32, usize)]) -> BedSpec {
+        BedSpec {
+            dims,
+            resolution_um: 1.0,
+            digitisation: Digitisation::Paper,
+            classes: classes
+                .iter()
+                .map(|&(size, count)| GrainClass { size, count })
+                .collect(),
+        }
+    }
+
     /// The neighbour lists stay symmetric through rebuilds, periodic images included (a
     /// box narrow enough that a grain meets two images of another), and every entry's
     /// key appears once; on one worker and on two, whose rebuilds come after the moves
@@ -3076,16 +3089,7 @@ mod tests {
     /// this small on one worker).
     #[test]
     fn neighbour_lists_stay_symmetric() {
-        let spec = BedSpec {
-            dims: [14, 14, 60],
-            resolution_um: 1.0,
-            digitisation: Digitisation::Paper,
-            classes: vec![
-                GrainClass { size: 4, count: 6 },
-                GrainClass { size: 2, count: 20 },
-                GrainClass { size: 1, count: 30 },
-            ],
-        };
+        let spec = paper_spec([14, 14, 60], &[(4, 6), (2, 20), (1, 30)]);
         for threads in [1, 2] {
             let params = PackParams {
                 seed: 3,
@@ -3130,16 +3134,7 @@ mod tests {
     /// scan of the grid, so a list the other schedule left short would fail it).
     #[test]
     fn alternating_schedules_give_the_one_worker_bed() {
-        let spec = BedSpec {
-            dims: [24, 24, 90],
-            resolution_um: 1.0,
-            digitisation: Digitisation::Paper,
-            classes: vec![
-                GrainClass { size: 4, count: 10 },
-                GrainClass { size: 2, count: 40 },
-                GrainClass { size: 1, count: 40 },
-            ],
-        };
+        let spec = paper_spec([24, 24, 90], &[(4, 10), (2, 40), (1, 40)]);
         let one_params = PackParams {
             seed: 5,
             threads: 1,
