@@ -3190,12 +3190,7 @@ mod tests {
     /// window: the bulk rule stops it, the deep rule does not until the deep phi is flat.
     #[test]
     fn stop_rule_watches_the_window_it_is_given() {
-        let spec = BedSpec {
-            dims: [20, 20, 40],
-            resolution_um: 1.0,
-            digitisation: Digitisation::Paper,
-            classes: vec![],
-        };
+        let spec = paper_spec([20, 20, 40], &[]);
         let history = |deep_step: f64| -> Vec<(f64, f64, usize, f64)> {
             (0..20)
                 .map(|k| (0.6, 10.0, 1, 0.55 + deep_step * (k / 10) as f64))
