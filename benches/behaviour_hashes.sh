@@ -27,7 +27,8 @@ run batch plan.toml --out study
 mkdir -p conv
 for f in vti vtk raw npy tiff; do "$bin" convert default/microstructure.img "conv/m.$f" --pimg default/microstructure.pimg >/dev/null 2>>stderr.txt || "$bin" convert default/microstructure.img "conv/m.$f" >/dev/null 2>>stderr.txt; done
 "$bin" convert rsa/microstructure.particles.csv conv/p.vtp >/dev/null 2>>stderr.txt
-find . -type f ! -name stderr.txt ! -name plan.toml ! -path './cache/*' | sort | while read -r f; do
+# (batch manifests and job.json hold run times and hashes of files with run times: left out)
+find . -type f ! -name stderr.txt ! -name plan.toml ! -name 'manifest.*' ! -name job.json ! -path './cache/*' | sort | while read -r f; do
   case "$f" in
     *.json) python3 "$root/benches/strip_timing.py" "$f" | sha256sum | sed "s|-|$f|" ;;
     *) sha256sum "$f" ;;

@@ -3,7 +3,7 @@ import json
 import sys
 
 DROP = {"seconds", "wall_seconds", "threads", "out", "outputs", "table", "cache", "path",
-        "started", "finished", "elapsed_seconds", "cempack_version", "host"}
+        "started", "finished", "elapsed_seconds", "cempack_version", "host", "max-memory"}
 
 
 def strip(o):
