@@ -20,6 +20,22 @@ use crate::summary::{PhaseCount, PhasePsd, PsdClassRow, Summary, SCHEMA_VERSION}
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
+/// How the grains are placed.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum Method {
+    /// Random sequential addition in a periodic box (genmic's method).
+    Rsa,
+    /// The packing engine: cof from a calibration table, a packed bed, the box cut from
+    /// its bulk (periodic in x and y, not in z), fines by RSA.
+    Pack,
+    /// Pack when the target lies inside the calibrated range, RSA below it, an error
+    /// above it (the choice and the reason go into the summary).
+    #[default]
+    Auto,
+}
+
 /// A fully resolved generation job.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Job {

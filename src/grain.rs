@@ -47,6 +47,7 @@ pub const FACES: [Offset; 6] = [
 
 /// How a sphere becomes voxels.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Digitisation {
     /// The paper's Eq. 1: integer radius r, voxels with X^2+Y^2+Z^2 <= r^2. Nominal

@@ -22,6 +22,19 @@ pub struct Psd {
     pub points: Vec<(f64, f64)>,
 }
 
+/// The name of a parametric PSD model (`--psd-model`, the `psd-model` key).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "kebab-case")]
+pub enum PsdModelName {
+    /// All particles of one diameter (--diameter-um).
+    Mono,
+    /// Log-normal by volume (--median-um, --sigma).
+    Lognormal,
+    /// Rosin-Rammler / Weibull by volume (--x0-um, --n).
+    RosinRammler,
+}
+
 /// A parametric PSD. All parameters in um; every model is a distribution of the
 /// volume (mass) of particles over their diameter.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

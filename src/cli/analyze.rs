@@ -14,7 +14,7 @@ pub struct AnalyzeArgs {
     /// Voxel order of the files [default: from the header: z-fastest for 7.0, x-fastest for
     /// headerless and THAMES files].
     #[arg(long, value_enum)]
-    pub order: Option<super::generate::OrderArg>,
+    pub order: Option<cempack::io::vcctl::VoxelOrder>,
     /// Print JSON instead of text.
     #[arg(long)]
     pub json: bool,
@@ -139,11 +139,8 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
             + if a.two_point.is_some() { 400.0 } else { 0.0 };
         return super::estimate::image_dry_run(&a.image, "analyze", per_voxel, ns);
     }
-    use cempack::io::vcctl::{self, VoxelOrder};
-    let order = a.order.map(|o| match o {
-        super::generate::OrderArg::ZFastest => VoxelOrder::ZFastest,
-        super::generate::OrderArg::XFastest => VoxelOrder::XFastest,
-    });
+    use cempack::io::vcctl;
+    let order = a.order;
     let (header, img) = vcctl::read_img_file(&a.image, order)?;
     let counts = img.counts();
     let n = img.voxels.len() as f64;

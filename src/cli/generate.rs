@@ -4,49 +4,15 @@ use super::config_file;
 use super::progress::Bar;
 use super::psd_args::PsdArgs;
 use anyhow::{bail, Context};
-use cempack::generate::{self, Job, OutputSpec};
+use cempack::generate::{self, Job, Method, OutputSpec};
 use cempack::grain::Digitisation;
 use cempack::io::vcctl::{IdScheme, VoxelOrder, WriteOptions};
 use cempack::mix::{parse_phase_arg, PhaseSpec, Target};
 use cempack::place::RsaParams;
 use cempack::{phase, Lattice};
-use clap::{Args, CommandFactory, Parser, ValueEnum};
+use clap::{Args, CommandFactory, Parser};
 use std::path::{Path, PathBuf};
 use std::time::Instant;
-
-/// Voxel order of written images.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum OrderArg {
-    /// x outermost, z fastest (VCCTL 7.0, current disrealnew).
-    ZFastest,
-    /// x fastest (older VCCTL tools, CEMHYD3D 3.0's generator).
-    XFastest,
-}
-
-/// Numbering of written images.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum IdsArg {
-    /// VCCTL 7.0 phase ids, 7.0 header, particle ids from 2.
-    Vcctl,
-    /// CEMHYD3D 3.0 phase ids, no header, 100^3 only, fines id 0, particles from 100.
-    Cemhyd3d,
-}
-
-/// Placement method.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum MethodArg {
-    /// Random sequential addition in a periodic box (genmic's method).
-    Rsa,
-    /// The packing engine: cof from a calibration table, a packed bed, the box cut from
-    /// its bulk (periodic in x and y, not in z), fines by RSA.
-    Pack,
-    /// Pack when the target lies inside the calibrated range, RSA below it, an error
-    /// above it (the choice and the reason go into the summary).
-    Auto,
-}
 
 /// Options of `cempack generate`.
 #[derive(Debug, Clone, Args, serde::Serialize)]
@@ -81,12 +47,12 @@ pub struct GenerateArgs {
     #[arg(long, value_name = "UM", default_value_t = 1.0)]
     pub resolution: f64,
     /// Sphere digitisation: genmic (integer diameters, as VCCTL) or paper (Eq. 1, radii).
-    #[arg(long, value_enum, default_value_t = DigitisationArg::Genmic)]
-    pub digitisation: DigitisationArg,
+    #[arg(long, value_enum, default_value_t = Digitisation::Genmic)]
+    pub digitisation: Digitisation,
     /// Placement method: `auto` packs with the engine when a calibration table reaches the
     /// target and places by RSA when the target is looser than the table's loosest bed.
-    #[arg(long, value_enum, default_value_t = MethodArg::Auto)]
-    pub method: MethodArg,
+    #[arg(long, value_enum, default_value_t = Method::Auto)]
+    pub method: Method,
     /// With --method pack: this friction coefficient, no table and no refinement.
     #[arg(long, value_name = "C")]
     pub cof: Option<f64>,
@@ -128,11 +94,11 @@ pub struct GenerateArgs {
     #[arg(long)]
     pub fines_share_id: bool,
     /// Voxel order of the written images.
-    #[arg(long, value_enum, default_value_t = OrderArg::ZFastest)]
-    pub order: OrderArg,
+    #[arg(long, value_enum, default_value_t = VoxelOrder::ZFastest)]
+    pub order: VoxelOrder,
     /// Phase and particle numbering of the written images.
-    #[arg(long, value_enum, default_value_t = IdsArg::Vcctl)]
-    pub ids: IdsArg,
+    #[arg(long, value_enum, default_value_t = IdScheme::Vcctl)]
+    pub ids: IdScheme,
     /// Also write these exports beside the .img: vti, vtk, raw (with .mhd and .json), npy,
     /// tiff, vtp (the particle list as points), comma separated.
     #[arg(long, value_name = "FORMATS")]
@@ -194,16 +160,6 @@ pub struct GenerateArgs {
     pub quiet: bool,
 }
 
-/// Digitisation rule.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum DigitisationArg {
-    /// Integer diameters, even ones centred half a voxel off (VCCTL genmic).
-    Genmic,
-    /// X^2+Y^2+Z^2 <= r^2 with integer radius (the paper's Eq. 1).
-    Paper,
-}
-
 #[derive(Parser)]
 #[command(name = "generate")]
 struct Reparse {
@@ -259,10 +215,7 @@ pub fn job_from(a: &GenerateArgs, base: Option<&Path>) -> anyhow::Result<Job> {
         );
     }
     let max_um = dims.iter().copied().min().unwrap_or(1) as f64 * a.resolution * 4.0;
-    let rule = match a.digitisation {
-        DigitisationArg::Genmic => Digitisation::Genmic,
-        DigitisationArg::Paper => Digitisation::Paper,
-    };
+    let rule = a.digitisation;
     let cement_psd = a.psd.resolve(a.resolution, max_um, "cement140", base)?;
     let mut phases = vec![PhaseSpec {
         phase: phase::C3S,
@@ -347,14 +300,8 @@ fn output_spec(a: &GenerateArgs) -> OutputSpec {
         dir: a.out.clone(),
         name: a.name.clone(),
         write: WriteOptions {
-            order: match a.order {
-                OrderArg::ZFastest => VoxelOrder::ZFastest,
-                OrderArg::XFastest => VoxelOrder::XFastest,
-            },
-            ids: match a.ids {
-                IdsArg::Vcctl => IdScheme::Vcctl,
-                IdsArg::Cemhyd3d => IdScheme::Cemhyd3d,
-            },
+            order: a.order,
+            ids: a.ids,
         },
         force: a.force,
     }
@@ -458,8 +405,8 @@ pub fn execute(
     };
     out.check()?;
     let (mut g, method_reason, packing) = match a.method {
-        MethodArg::Rsa => (generate::run(&job, progress)?, None, None),
-        MethodArg::Pack | MethodArg::Auto => pack_or_auto(a, &job, progress)?,
+        Method::Rsa => (generate::run(&job, progress)?, None, None),
+        Method::Pack | Method::Auto => pack_or_auto(a, &job, progress)?,
     };
     let clinker_report = match &clinker {
         Some(data) => Some(cempack::clinker::distribute_with_particles(
@@ -589,7 +536,7 @@ fn pack_or_auto(
     m.tolerance = a.tolerance;
     m.max_rounds = a.pack_rounds;
     if let Some(c) = a.cof {
-        if a.method == MethodArg::Auto {
+        if a.method == Method::Auto {
             bail!("--cof fixes the packing: use it with --method pack");
         }
         if !(c.is_finite() && c >= 0.0) {
@@ -618,7 +565,7 @@ fn pack_or_auto(
             (t, TableOrigin::Calibrated(p))
         }
     };
-    let reason = if a.method == MethodArg::Auto {
+    let reason = if a.method == Method::Auto {
         let (pack, why) = packed::choose(job, &table, m.min_diameter)?;
         if !pack {
             return Ok((
@@ -641,7 +588,7 @@ pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
     if a.dry_run {
         let job = job_from(&a, base.as_deref())?;
         dry_run(&job)?;
-        if a.method != MethodArg::Rsa && a.cof.is_none() {
+        if a.method != Method::Rsa && a.cof.is_none() {
             let mut m = cempack::packed::PackMethod::new(cempack::packed::CofSource::Fixed(0.0));
             m.min_diameter = a.pack_min_diameter;
             match cempack::packed::find_table(&job, &m, a.calibration.as_deref(), Some(&cache_dir(&a)))? {
@@ -651,7 +598,7 @@ pub fn run(a: GenerateArgs) -> anyhow::Result<()> {
                         "method {}: calibration table {origin}, packed fraction {lo:.4} to {hi:.4}",
                         format!("{:?}", a.method).to_lowercase()
                     );
-                    if a.method == MethodArg::Auto {
+                    if a.method == Method::Auto {
                         let (pack, why) = cempack::packed::choose(&job, &t, m.min_diameter)?;
                         println!("{} {why}", if pack { "packs:" } else { "no packing:" });
                     }

@@ -5,48 +5,10 @@ use crate::cli::psd_args::PsdArgs;
 use anyhow::{bail, Context};
 use cempack::grain::{Digitisation, GrainLibrary};
 use cempack::pack::{BedSpec, GrainClass, Mode, PackParams, StopMeasure};
-use clap::{Args, ValueEnum};
+use clap::Args;
 use serde::Serialize;
 use std::path::PathBuf;
 use std::time::Instant;
-
-/// Engine modes.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum ModeArg {
-    /// The paper's engine with pseudo-contact mechanics.
-    Contact,
-    /// Gravity and vibration only (C_E = 0, s_v = 0): the paper's Fig. 8a comparison.
-    Gravity,
-    /// RSA only: no moves (the box is filled up to saturation or --count).
-    Rsa,
-}
-
-/// Stop-rule windows.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum StopOnArg {
-    /// The bulk window, 2 d above the floor to 2 d below the bed top.
-    Bulk,
-    /// The deep window, from 4 d above the floor.
-    Deep,
-}
-
-impl StopOnArg {
-    pub(crate) fn measure(self) -> StopMeasure {
-        match self {
-            StopOnArg::Bulk => StopMeasure::Bulk,
-            StopOnArg::Deep => StopMeasure::Deep,
-        }
-    }
-}
-
-/// Digitisation rules.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum)]
-pub enum RuleArg {
-    /// X^2+Y^2+Z^2 <= r^2 (the paper's Eq. 1).
-    Paper,
-    /// VCCTL genmic's integer diameters.
-    Genmic,
-}
 
 /// Options of `cempack pack`.
 #[derive(Debug, Args)]
@@ -78,7 +40,7 @@ pub struct PackArgs {
     pub box_: Option<String>,
     /// Engine mode.
     #[arg(long, value_enum, default_value = "contact")]
-    pub mode: ModeArg,
+    pub mode: Mode,
     /// Discrete coefficient of friction (Eq. 7).
     #[arg(long, default_value_t = 0.0)]
     pub cof: f64,
@@ -101,7 +63,7 @@ pub struct PackArgs {
     pub gravity_exponent: f64,
     /// Digitisation rule (default: paper for --radius/--diameter, genmic for a PSD).
     #[arg(long, value_enum)]
-    pub digitisation: Option<RuleArg>,
+    pub digitisation: Option<Digitisation>,
     /// Micrometres per voxel (for a PSD).
     #[arg(long, default_value_t = 1.0)]
     pub resolution_um: f64,
@@ -127,7 +89,7 @@ pub struct PackArgs {
     /// compacting (use it with --window 1000: windows of 500 are too short to see the
     /// creep of a cof-0 bed through the noise).
     #[arg(long, value_enum, default_value = "bulk", value_name = "WINDOW")]
-    pub stop_on: StopOnArg,
+    pub stop_on: StopMeasure,
     /// Compute every particle every iteration (no free-fall skip; same result, slower).
     #[arg(long)]
     pub no_skip: bool,
@@ -210,11 +172,7 @@ fn parse_box(s: &str) -> anyhow::Result<(usize, usize, Option<usize>)> {
 /// The engine parameters of `a` (not validated), with `threads` workers.
 pub fn params_of(a: &PackArgs, threads: usize) -> PackParams {
     let mut params = PackParams {
-        mode: match a.mode {
-            ModeArg::Contact => Mode::Contact,
-            ModeArg::Gravity => Mode::Gravity,
-            ModeArg::Rsa => Mode::Rsa,
-        },
+        mode: a.mode,
         cof: a.cof,
         ce: a.ce,
         sv: a.sv,
@@ -228,7 +186,7 @@ pub fn params_of(a: &PackArgs, threads: usize) -> PackParams {
     };
     params.stop.max_iterations = a.max_iterations;
     params.stop.window = a.window;
-    params.stop.measure = a.stop_on.measure();
+    params.stop.measure = a.stop_on;
     if params.mode == Mode::Rsa {
         params.rsa_tries = 20_000;
     }
@@ -245,8 +203,7 @@ pub fn run(a: PackArgs) -> anyhow::Result<()> {
     let threads = a.threads.unwrap_or(1);
     let mono = a.radius.is_some() || a.diameter.is_some();
     let rule = match a.digitisation {
-        Some(RuleArg::Paper) => Digitisation::Paper,
-        Some(RuleArg::Genmic) => Digitisation::Genmic,
+        Some(rule) => rule,
         None if mono => Digitisation::Paper,
         None => Digitisation::Genmic,
     };

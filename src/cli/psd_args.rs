@@ -1,21 +1,9 @@
 //! PSD options shared by every command that takes a size distribution.
 
 use anyhow::Context;
-use cempack::psd::{Psd, PsdModel};
-use clap::{Args, ValueEnum};
+use cempack::psd::{Psd, PsdModel, PsdModelName};
+use clap::Args;
 use std::path::PathBuf;
-
-/// Parametric PSD models.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, ValueEnum, serde::Serialize, serde::Deserialize)]
-#[serde(rename_all = "kebab-case")]
-pub enum ModelName {
-    /// All particles of one diameter (--diameter-um).
-    Mono,
-    /// Log-normal by volume (--median-um, --sigma).
-    Lognormal,
-    /// Rosin-Rammler / Weibull by volume (--x0-um, --n).
-    RosinRammler,
-}
 
 /// Where the size distribution comes from.
 #[derive(Debug, Clone, Default, Args, serde::Serialize, serde::Deserialize)]
@@ -27,7 +15,7 @@ pub struct PsdArgs {
     pub psd: Option<String>,
     /// A parametric PSD model instead of a table.
     #[arg(long, value_enum)]
-    pub psd_model: Option<ModelName>,
+    pub psd_model: Option<PsdModelName>,
     /// Diameter in um for --psd-model mono.
     #[arg(long, value_name = "UM")]
     pub diameter_um: Option<f64>,
@@ -86,14 +74,14 @@ impl PsdArgs {
                 }
                 return Ok(cempack::io::psd_table::read_file(&path)?);
             }
-            Some(ModelName::Mono) => PsdModel::Mono {
+            Some(PsdModelName::Mono) => PsdModel::Mono {
                 diameter_um: need(self.diameter_um, "diameter-um", "mono")?,
             },
-            Some(ModelName::Lognormal) => PsdModel::LogNormal {
+            Some(PsdModelName::Lognormal) => PsdModel::LogNormal {
                 median_um: need(self.median_um, "median-um", "lognormal")?,
                 sigma: need(self.sigma, "sigma", "lognormal")?,
             },
-            Some(ModelName::RosinRammler) => PsdModel::RosinRammler {
+            Some(PsdModelName::RosinRammler) => PsdModel::RosinRammler {
                 x0_um: need(self.x0_um, "x0-um", "rosin-rammler")?,
                 n: need(self.n, "n", "rosin-rammler")?,
             },

@@ -66,7 +66,7 @@ pub struct ReproduceArgs {
     /// (from 4 d above the floor) waits for the upper layers, which compact last; `bulk`
     /// is `cempack pack`'s default.
     #[arg(long, value_enum, default_value = "deep", value_name = "WINDOW")]
-    pub stop_on: super::pack::StopOnArg,
+    pub stop_on: cempack::pack::StopMeasure,
     /// Iteration cap of every run [default: the scale's: 1500, 8000, 20000].
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<u64>,
@@ -657,7 +657,7 @@ pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
         anyhow::ensure!(w >= 1, "--window must be at least 1");
         s.window = w;
     }
-    s.measure = a.stop_on.measure();
+    s.measure = a.stop_on;
     pack::checkpoint::interval(a.checkpoint_every)?;
     let runs = only_cases(plan(&s, a.seed, &a.studies)?, &a.cases)?;
     std::fs::create_dir_all(a.out.join("runs"))

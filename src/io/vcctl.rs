@@ -28,6 +28,7 @@ use std::path::Path;
 
 /// Order of the voxel values in a file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "kebab-case")]
 pub enum VoxelOrder {
     /// x outermost, then y, z fastest (VCCTL 7.0 since 2025-08, current disrealnew).
@@ -55,13 +56,14 @@ impl VoxelOrder {
 
 /// Which phase and particle numbering a file uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum IdScheme {
     /// VCCTL 7.0 phase ids, particle ids from 2.
     #[default]
     Vcctl,
     /// CEMHYD3D 3.0: its own phase ids, no header, 100^3 only; particle ids 0 for
-    /// one-voxel fines, multi-voxel particles from 100 (see [`cemhyd3d_particle_ids`]).
+    /// one-voxel fines, multi-voxel particles from 100 (see `cemhyd3d_particle_ids`).
     Cemhyd3d,
 }
 

@@ -71,6 +71,7 @@ pub const ENGINE_REVISION: u32 = 1;
 
 /// What the engine does after the RSA start.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Mode {
     /// The paper's engine with pseudo-contact mechanics.
@@ -100,6 +101,7 @@ impl Mode {
 
 /// The packing fraction the stop rule watches.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum StopMeasure {
     /// The bulk window (2 d above the floor to 2 d below the bed top): the default.
