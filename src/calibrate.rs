@@ -165,12 +165,7 @@ pub fn run_grid(
                 r.measures.packing_fraction_bulk,
                 r.measures.coordination_mean,
                 r.iterations,
-                match r.stop_reason {
-                    crate::pack::StopReason::Settled => "settled",
-                    crate::pack::StopReason::IterationCap => "iteration-cap",
-                    crate::pack::StopReason::RsaOnly => "rsa-only",
-                }
-                .to_string(),
+                r.stop_reason.name().to_string(),
             ))
         })
         .collect();

@@ -9,6 +9,7 @@
 //! - [`mix`]: solid phases, densities and w/c conversion;
 //! - [`place`]: random sequential addition (RSA);
 //! - [`pack`]: the paper's discrete packing engine (RSA cloud, pseudo-contact mechanics);
+//! - [`pipeline`]: the typed job options and the one call that runs a job;
 //! - [`generate`]: the whole job, PSD in, images out;
 //! - [`clinker`]: clinker phases from measured correlation functions;
 //! - [`analysis`]: two-point correlation (FFT) and surface-area fractions;
@@ -33,6 +34,7 @@ pub mod pack;
 pub mod packed;
 pub mod particle;
 pub mod phase;
+pub mod pipeline;
 pub mod place;
 pub mod progress;
 pub mod psd;

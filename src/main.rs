@@ -3,13 +3,13 @@
 
 mod cli;
 
-use clap::Parser;
+use clap::CommandFactory;
 
 fn main() {
     // Before anything else: huge pages for the heap (see the module).
     cli::huge_pages::reexec();
-    let args = cli::Cli::parse();
-    if let Err(e) = cli::run(args) {
+    let matches = cli::Cli::command().get_matches();
+    if let Err(e) = cli::run(&matches) {
         eprintln!("error: {e:#}");
         std::process::exit(2);
     }

@@ -452,11 +452,7 @@ fn round(
             packed_fraction: packed_in_box as f64 / n,
             solid_fraction: solid,
             iterations: r.iterations,
-            stop_reason: match r.stop_reason {
-                pack::StopReason::Settled => "settled".into(),
-                pack::StopReason::IterationCap => "iteration-cap".into(),
-                pack::StopReason::RsaOnly => "rsa-only".into(),
-            },
+            stop_reason: r.stop_reason.name().into(),
             seconds,
         },
         Some((placement, top, [z0, z0 + nz], fines_voxels)),

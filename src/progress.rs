@@ -7,6 +7,10 @@
 pub trait Progress: Sync {
     /// A step `stage` has done `done` of `total` units; `message` is a short status.
     fn update(&self, stage: &str, done: u64, total: u64, message: &str);
+
+    /// A one-off note for the user (e.g. that a calibration starts now); ignored unless
+    /// the receiver shows it.
+    fn note(&self, _message: &str) {}
 }
 
 /// Ignores all progress.

@@ -2,10 +2,10 @@
 //! arrays or GNU parallel. Plan and manifest specs: `formats/batch-plan.md`,
 //! `formats/manifest.md`.
 
-use super::generate::{self as gen, GenerateArgs};
 use super::progress::Bar;
 use anyhow::{bail, Context};
-use clap::{Args, CommandFactory, Parser};
+use cempack::pipeline::{self, GenerateOptions, PackOptions};
+use clap::Args;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -51,20 +51,6 @@ pub struct BatchArgs {
     pub quiet: bool,
 }
 
-#[derive(Parser)]
-#[command(name = "generate")]
-struct Reparse {
-    #[command(flatten)]
-    args: GenerateArgs,
-}
-
-#[derive(Parser)]
-#[command(name = "pack")]
-struct ReparsePack {
-    #[command(flatten)]
-    args: super::pack::PackArgs,
-}
-
 /// Which command the jobs of a plan run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 enum JobCommand {
@@ -80,11 +66,18 @@ impl JobCommand {
         }
     }
 
+    /// The option keys of the command's typed options.
     fn known_flags(self) -> Vec<String> {
-        match self {
-            JobCommand::Generate => super::config_file::long_flags(&Reparse::command()),
-            JobCommand::Pack => super::config_file::long_flags(&ReparsePack::command()),
-        }
+        let value = match self {
+            JobCommand::Generate => serde_json::to_value(GenerateOptions::default()),
+            JobCommand::Pack => serde_json::to_value(PackOptions::default()),
+        };
+        let mut keys: Vec<String> = value
+            .ok()
+            .and_then(|v| v.as_object().map(|m| m.keys().cloned().collect()))
+            .unwrap_or_default();
+        keys.extend(["force".to_string(), "calibration-cache".to_string()]);
+        keys
     }
 }
 
@@ -110,6 +103,8 @@ struct PlannedJob {
     seed: u64,
     /// Every option of the job (base and sweep), key -> value(s) as written.
     params: BTreeMap<String, Vec<String>>,
+    /// The same options as typed TOML values, what the job's options are read from.
+    values: toml::Table,
 }
 
 /// A parsed plan.
@@ -297,8 +292,10 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
     let mut seed = 1u64;
     let mut replicates = 1u32;
     let mut base: BTreeMap<String, Vec<String>> = BTreeMap::new();
+    let mut base_values = toml::Table::new();
     let mut sweep: Vec<(String, Vec<Vec<String>>)> = Vec::new();
-    let mut csv_rows: Option<Vec<BTreeMap<String, Vec<String>>>> = None;
+    let mut sweep_values: Vec<Vec<toml::Value>> = Vec::new();
+    let mut csv_rows: Option<Vec<(BTreeMap<String, Vec<String>>, toml::Table)>> = None;
     let check_key = |section: &str, key: &str| -> anyhow::Result<String> {
         let flag = key.replace('_', "-");
         let line = line_of(&text, Some(section), key);
@@ -331,6 +328,7 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
                 for (k, v) in t {
                     let flag = check_key(sec, k)?;
                     let vs = values(v).with_context(|| format!("{p}:{}: {k}: expected a string, number, boolean or array of them", line_of(&text, Some(sec), k)))?;
+                    base_values.insert(flag.clone(), v.clone());
                     base.insert(flag, vs);
                 }
             }
@@ -349,6 +347,7 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
                         .collect::<Option<_>>()
                         .with_context(|| format!("{p}:{kl}: {k}: sweep items must be strings, numbers, booleans or arrays of them"))?;
                     sweep.push((flag, vals));
+                    sweep_values.push(arr.clone());
                 }
             }
             "jobs" => {
@@ -371,17 +370,20 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
         }
     }
     // The points: cartesian product of the sweep (first key outermost), or CSV rows.
-    let mut points: Vec<BTreeMap<String, Vec<String>>> = vec![BTreeMap::new()];
+    let mut points: Vec<(BTreeMap<String, Vec<String>>, toml::Table)> =
+        vec![(BTreeMap::new(), toml::Table::new())];
     if let Some(rows) = csv_rows {
         points = rows;
     } else {
-        for (k, vals) in &sweep {
+        for ((k, vals), typed) in sweep.iter().zip(&sweep_values) {
             let mut next = Vec::new();
-            for pt in &points {
-                for v in vals {
+            for (pt, pv) in &points {
+                for (v, tv) in vals.iter().zip(typed) {
                     let mut q = pt.clone();
                     q.insert(k.clone(), v.clone());
-                    next.push(q);
+                    let mut qv = pv.clone();
+                    qv.insert(k.clone(), tv.clone());
+                    next.push((q, qv));
                 }
             }
             points = next;
@@ -390,14 +392,14 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
     let sweep_keys: Vec<String> = if sweep.is_empty() {
         points
             .first()
-            .map(|p| p.keys().cloned().collect())
+            .map(|p| p.0.keys().cloned().collect())
             .unwrap_or_default()
     } else {
         sweep.iter().map(|(k, _)| k.clone()).collect()
     };
     let mut jobs = Vec::new();
     let mut ids = std::collections::HashSet::new();
-    for pt in points {
+    for (pt, pv) in points {
         let mut params = base.clone();
         for (k, v) in &pt {
             if params.contains_key(k) && !sweep.is_empty() {
@@ -405,6 +407,8 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
             }
             params.insert(k.clone(), v.clone());
         }
+        let mut values = base_values.clone();
+        values.extend(pv);
         for r in 1..=replicates {
             let canon = canonical(&params, r);
             let digest = {
@@ -431,47 +435,37 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
                 replicate: r,
                 seed: job_seed,
                 params: params.clone(),
+                values: values.clone(),
             });
         }
     }
-    // Every job must parse and resolve: bad values are plan errors naming the key.
+    // Every job must read and resolve: bad values are plan errors naming the key.
     let section = command.name();
+    let locate =
+        |key: &str| line_of(&text, Some("sweep"), key).max(line_of(&text, Some(section), key));
     for job in &jobs {
-        let mut argv = job_argv(&job.params);
-        if command == JobCommand::Pack {
-            argv[0] = "pack".into();
-            argv.push("--out=.".into());
-            if let Err(e) = ReparsePack::try_parse_from(&argv) {
-                return Err(option_error(&text, &p.to_string(), section, &e));
-            }
-            continue;
-        }
-        let parsed = Reparse::try_parse_from(&argv)
-            .map_err(|e| option_error(&text, &p.to_string(), section, &e))?;
-        let job_spec = gen::job_from(&parsed.args, Some(&dir)).and_then(|j| {
-            cempack::generate::solid_fraction_of(&j)?;
-            Ok(j)
-        });
-        if let Err(e) = job_spec {
-            let msg = format!("{e:#}");
-            let key = [
-                "wc",
-                "solid-fraction",
-                "porosity",
-                "size",
-                "phase",
-                "psd",
-                "resolution",
-                "max-diameter-um",
-                "threads",
-                "dispersion",
-            ]
-            .into_iter()
-            .find(|k| msg.contains(&format!("invalid {k}")) || msg.contains(&format!("--{k}")))
-            .unwrap_or("");
-            let line =
-                line_of(&text, Some("sweep"), key).max(line_of(&text, Some("generate"), key));
-            bail!("{p}:{line}: {key}: job {}: {msg}", job.id);
+        let checked = match command {
+            JobCommand::Pack => pack_options(&dir, job).and_then(|o| o.validate()),
+            JobCommand::Generate => generate_options(&dir, job).and_then(|o| {
+                let j = pipeline::job_of(&o, Some(&dir))?;
+                cempack::generate::solid_fraction_of(&j).map(|_| ())
+            }),
+        };
+        if let Err(e) = checked {
+            let (key, msg) = match e {
+                cempack::Error::Invalid { field, message } => {
+                    let key = field
+                        .trim_start_matches("--")
+                        .split([' ', '`'])
+                        .next()
+                        .unwrap_or("")
+                        .to_string();
+                    (key, format!("invalid {field}: {message}"))
+                }
+                cempack::Error::Parse { field, message, .. } => (field, message),
+                other => (String::new(), other.to_string()),
+            };
+            bail!("{p}:{}: {key}: job {}: {msg}", locate(&key), job.id);
         }
     }
     if jobs.is_empty() {
@@ -487,29 +481,76 @@ fn read_plan(path: &Path) -> anyhow::Result<Plan> {
     })
 }
 
-/// A clap error on a job's options as a plan error naming the key and its line.
-fn option_error(text: &str, plan: &str, section: &str, e: &clap::Error) -> anyhow::Error {
-    let msg = e.to_string();
-    let key = msg
-        .split("'--")
-        .nth(1)
-        .and_then(|r| r.split([' ', '\'', '=']).next())
-        .unwrap_or("")
-        .to_string();
-    let line = line_of(text, Some("sweep"), &key).max(line_of(text, Some(section), &key));
-    anyhow::anyhow!(
-        "{plan}:{line}: {key}: {}",
-        msg.lines()
-            .next()
-            .unwrap_or("")
-            .trim_start_matches("error: ")
-    )
+/// A CSV cell as a typed value: an integer, a number, a boolean, else text; `;`
+/// separates the items of a repeatable option.
+fn csv_value(cell: &str) -> toml::Value {
+    let one = |t: &str| -> toml::Value {
+        if let Ok(i) = t.parse::<i64>() {
+            toml::Value::Integer(i)
+        } else if let Ok(f) = t.parse::<f64>() {
+            toml::Value::Float(f)
+        } else if let Ok(b) = t.parse::<bool>() {
+            toml::Value::Boolean(b)
+        } else {
+            toml::Value::String(t.to_string())
+        }
+    };
+    if cell.contains(';') {
+        toml::Value::Array(cell.split(';').map(one).collect())
+    } else {
+        one(cell)
+    }
+}
+
+/// The job's values as options of type `T`: a scalar given for a repeatable option
+/// becomes its one item; a wrong type is an error naming the key.
+fn options_of<T: serde::de::DeserializeOwned + serde::Serialize + Default>(
+    job: &PlannedJob,
+    extra: &[(&str, toml::Value)],
+) -> cempack::Result<T> {
+    let defaults = serde_json::to_value(T::default()).unwrap_or_default();
+    let mut t = toml::Table::new();
+    for (k, v) in job
+        .values
+        .iter()
+        .map(|(k, v)| (k.as_str(), v))
+        .chain(extra.iter().map(|(k, v)| (*k, v)))
+    {
+        let v = match (defaults.get(k), v) {
+            (Some(serde_json::Value::Array(_)), toml::Value::Array(_)) | (None, _) => v.clone(),
+            (Some(serde_json::Value::Array(_)), other) => toml::Value::Array(vec![other.clone()]),
+            _ => v.clone(),
+        };
+        // Each key alone first, so that a wrong type names its key.
+        let mut single = toml::Table::new();
+        single.insert(k.to_string(), v.clone());
+        if let Err(e) = toml::Value::Table(single).try_into::<T>() {
+            return Err(cempack::Error::parse(0, k, e.message().trim().to_string()));
+        }
+        t.insert(k.to_string(), v);
+    }
+    toml::Value::Table(t)
+        .try_into::<T>()
+        .map_err(|e| cempack::Error::parse(0, "plan", e.message().trim().to_string()))
+}
+
+/// The generate options of a job (relative paths resolve against the plan's folder
+/// when the job runs).
+fn generate_options(_dir: &Path, job: &PlannedJob) -> cempack::Result<GenerateOptions> {
+    let o: GenerateOptions = options_of(job, &[])?;
+    o.validate()?;
+    Ok(o)
+}
+
+/// The pack options of a job.
+fn pack_options(_dir: &Path, job: &PlannedJob) -> cempack::Result<PackOptions> {
+    options_of(job, &[])
 }
 
 fn read_jobs_csv(
     path: &Path,
     known: &[String],
-) -> anyhow::Result<Vec<BTreeMap<String, Vec<String>>>> {
+) -> anyhow::Result<Vec<(BTreeMap<String, Vec<String>>, toml::Table)>> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read the jobs file", path.display()))?;
     let mut lines = text
@@ -544,12 +585,14 @@ fn read_jobs_csv(
             );
         }
         let mut m = BTreeMap::new();
+        let mut typed = toml::Table::new();
         for (k, v) in keys.iter().zip(f) {
             if !v.is_empty() {
                 m.insert(k.clone(), v.split(';').map(str::to_string).collect());
+                typed.insert(k.clone(), csv_value(v));
             }
         }
-        rows.push(m);
+        rows.push((m, typed));
     }
     if rows.is_empty() {
         bail!("{}: the jobs file has no rows", path.display());
@@ -592,13 +635,6 @@ fn run_job(
     std::fs::create_dir_all(&tmp).with_context(|| format!("{}: cannot create", tmp.display()))?;
     let result = (|| -> anyhow::Result<JobRecord> {
         let start = Instant::now();
-        let mut argv = job_argv(&job.params);
-        argv.extend([
-            format!("--seed={}", job.seed),
-            format!("--out={}", tmp.display()),
-            format!("--threads={threads}"),
-            "--quiet".into(),
-        ]);
         let mut record = JobRecord {
             id: job.id.clone(),
             index: job.index,
@@ -620,34 +656,37 @@ fn run_job(
         };
         match plan.command {
             JobCommand::Generate => {
-                argv.push("--force".into());
+                let mut o = generate_options(&plan.dir, job)?;
+                o.seed = job.seed;
+                o.out = tmp.clone();
+                o.threads = threads;
+                o.force = true;
                 if let Some(m) = max_memory {
-                    argv.push(format!("--max-memory={m}"));
+                    o.max_memory = Some(m.to_string());
                 }
-                let a = Reparse::try_parse_from(&argv)?.args;
-                let summary = gen::execute(
-                    &a,
-                    Some(&plan.dir),
-                    &cempack::progress::Silent,
-                    Some(&final_dir),
-                )?;
+                let ctx = pipeline::Context {
+                    base: Some(plan.dir.clone()),
+                    record_dir: Some(final_dir.clone()),
+                    ..pipeline::Context::new(&cempack::progress::Silent)
+                };
+                let summary = pipeline::generate(&o, &ctx)?.summary;
                 record.solid_fraction = Some(summary.solid_fraction);
                 record.porosity = Some(summary.porosity);
                 record.wc_ratio = Some(summary.wc_ratio);
                 record.particles = summary.particles;
             }
             JobCommand::Pack => {
-                argv[0] = "pack".into();
-                let a = ReparsePack::try_parse_from(&argv)?.args;
-                super::pack::run(a)?;
-                let bed: serde_json::Value =
-                    serde_json::from_str(&std::fs::read_to_string(tmp.join("bed.json"))?)?;
-                record.packing_fraction = bed["packing_fraction_bulk"].as_f64();
+                let mut o = pack_options(&plan.dir, job)?;
+                o.seed = job.seed;
+                o.out = tmp.clone();
+                o.threads = threads;
+                let bed = pipeline::pack(&o, &cempack::progress::Silent)?;
+                record.packing_fraction = Some(bed.measures.packing_fraction_bulk);
                 record.solid_fraction = record.packing_fraction;
                 record.porosity = record.packing_fraction.map(|f| 1.0 - f);
-                record.coordination = bed["coordination_mean"].as_f64();
-                record.cof_used = bed["params"]["cof"].as_f64();
-                record.particles = bed["particles"].as_u64().unwrap_or(0) as usize;
+                record.coordination = Some(bed.measures.coordination_mean);
+                record.cof_used = Some(bed.params.cof);
+                record.particles = bed.particles;
             }
         }
         let mut names: Vec<String> = std::fs::read_dir(&tmp)?
@@ -865,8 +904,8 @@ pub fn run(a: BatchArgs) -> anyhow::Result<()> {
         .filter(|j| slice.map(|[i, n]| j.index % n == i).unwrap_or(true))
         .collect();
     let limit = match &a.max_memory {
-        Some(s) => Some(gen::parse_memory(s)?),
-        None => gen::available_memory(),
+        Some(s) => Some(pipeline::parse_memory(s)?),
+        None => pipeline::available_memory(),
     };
     let per_job = limit.map(|l| l / a.jobs as u64);
     if a.dry_run {
@@ -1019,9 +1058,9 @@ pub fn run(a: BatchArgs) -> anyhow::Result<()> {
 fn estimate(plan: &Plan, j: &PlannedJob) -> anyhow::Result<cempack::generate::Estimate> {
     match plan.command {
         JobCommand::Generate => {
-            let parsed = Reparse::try_parse_from(job_argv(&j.params))?.args;
-            Ok(cempack::generate::estimate(&gen::job_from(
-                &parsed,
+            let o = generate_options(&plan.dir, j)?;
+            Ok(cempack::generate::estimate(&pipeline::job_of(
+                &o,
                 Some(&plan.dir),
             )?)?)
         }

@@ -5,7 +5,6 @@ use clap::{Parser, Subcommand};
 mod analyze;
 mod batch;
 mod calibrate;
-mod config_file;
 mod convert;
 mod distribute;
 mod estimate;
@@ -50,10 +49,16 @@ enum Command {
     ReproducePaper(reproduce::ReproduceArgs),
 }
 
-/// Run the parsed command.
-pub fn run(cli: Cli) -> anyhow::Result<()> {
+/// Run the command of the parsed arguments.
+pub fn run(matches: &clap::ArgMatches) -> anyhow::Result<()> {
+    use clap::FromArgMatches;
+    let cli = match Cli::from_arg_matches(matches) {
+        Ok(cli) => cli,
+        Err(e) => e.exit(),
+    };
+    let sub = matches.subcommand().map(|(_, m)| m).unwrap_or(matches);
     match cli.command {
-        Command::Generate(a) => generate::run(*a),
+        Command::Generate(a) => generate::run(*a, sub),
         Command::Analyze(a) => analyze::run(a),
         Command::Batch(a) => batch::run(a),
         Command::Calibrate(a) => calibrate::run(*a),

@@ -7,6 +7,7 @@ use std::sync::Mutex;
 pub struct Bar {
     bar: Mutex<Option<(String, ProgressBar)>>,
     quiet: bool,
+    notes: bool,
 }
 
 impl Bar {
@@ -15,7 +16,14 @@ impl Bar {
         Bar {
             bar: Mutex::new(None),
             quiet,
+            notes: !quiet,
         }
+    }
+
+    /// Show (or hide) the library's notes on stderr, whatever the bar does.
+    pub fn with_notes(mut self, notes: bool) -> Self {
+        self.notes = notes;
+        self
     }
 
     /// Remove the bar.
@@ -27,6 +35,16 @@ impl Bar {
 }
 
 impl cempack::progress::Progress for Bar {
+    fn note(&self, message: &str) {
+        if self.notes {
+            let g = self.bar.lock().unwrap();
+            match g.as_ref() {
+                Some((_, b)) => b.suspend(|| eprintln!("{message}")),
+                None => eprintln!("{message}"),
+            }
+        }
+    }
+
     fn update(&self, stage: &str, done: u64, total: u64, message: &str) {
         if self.quiet {
             return;

@@ -85,7 +85,7 @@ pub fn run(a: RenderArgs) -> anyhow::Result<()> {
     let psd = if a.psd.is_empty() {
         None
     } else {
-        Some(a.psd.resolve(0.5, 100.0, "cement140", None)?)
+        Some(a.psd.resolve(0.5, 100.0, None)?)
     };
     if psd.is_some() && pimg.is_none() {
         anyhow::bail!("a PSD plot needs the particle image: add --pimg FILE");

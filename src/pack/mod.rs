@@ -314,6 +314,21 @@ pub enum StopReason {
     RsaOnly,
 }
 
+impl StopReason {
+    /// The name used in `bed.json`, summaries and calibration tables.
+    ///
+    /// ```
+    /// assert_eq!(cempack::pack::StopReason::IterationCap.name(), "iteration-cap");
+    /// ```
+    pub fn name(self) -> &'static str {
+        match self {
+            StopReason::Settled => "settled",
+            StopReason::IterationCap => "iteration-cap",
+            StopReason::RsaOnly => "rsa-only",
+        }
+    }
+}
+
 /// Per-class counts of a packed bed.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ClassCount {

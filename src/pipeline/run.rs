@@ -1,0 +1,478 @@
+//! One generation job from its options to the written files and the summary.
+
+use super::options::{bad, parse_memory, parse_size, GenerateOptions};
+use crate::clinker::ClinkerData;
+use crate::error::{Error, Result};
+use crate::export::{self, ExportOptions, Format, SolidPhases, VoxelValues};
+use crate::generate::{self, Generated, Job, Method, OutputSpec};
+use crate::io::vcctl::{IdScheme, WriteOptions};
+use crate::mix::{parse_phase_arg, PhaseSpec, Target};
+use crate::packed::{self, CofSource, PackMethod, PackReport, TableOrigin};
+use crate::place::RsaParams;
+use crate::progress::Progress;
+use crate::summary::Summary;
+use crate::{phase, Lattice};
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+/// Where a job runs: what it reports progress to and the folders it resolves against.
+pub struct Context<'a> {
+    /// Receives progress and notes (the calibration started on the fly).
+    pub progress: &'a dyn Progress,
+    /// Folder that relative PSD file names are resolved against (a config file's).
+    pub base: Option<PathBuf>,
+    /// The folder the outputs finally live in, when it differs from the options' `out`
+    /// (batch jobs write into a staging folder renamed when complete).
+    pub record_dir: Option<PathBuf>,
+}
+
+impl<'a> Context<'a> {
+    /// A context reporting to `progress`, resolving nothing.
+    pub fn new(progress: &'a dyn Progress) -> Self {
+        Context {
+            progress,
+            base: None,
+            record_dir: None,
+        }
+    }
+}
+
+/// What a job wrote and its summary.
+#[derive(Debug, Clone)]
+pub struct Outcome {
+    /// The summary, as written to `<name>.json`.
+    pub summary: Summary,
+    /// Every file written, as recorded in the summary.
+    pub outputs: Vec<String>,
+}
+
+/// The folder of tables calibrated on the fly: `calibration-cache` (or `CEMPACK_CACHE`),
+/// else `$XDG_CACHE_HOME/cempack`, else `~/.cache/cempack`, else `OUT/.cempack-cache`.
+pub fn cache_dir(o: &GenerateOptions) -> PathBuf {
+    if let Some(d) = &o.calibration_cache {
+        return d.clone();
+    }
+    if let Some(x) = std::env::var_os("XDG_CACHE_HOME").filter(|x| !x.is_empty()) {
+        return PathBuf::from(x).join("cempack");
+    }
+    if let Some(h) = std::env::var_os("HOME").filter(|x| !x.is_empty()) {
+        return PathBuf::from(h).join(".cache").join("cempack");
+    }
+    o.out.join(".cempack-cache")
+}
+
+/// The resolved job of the options: the mix with its PSDs, the target, the box.
+///
+/// ```
+/// let job = cempack::pipeline::job_of(&Default::default(), None).unwrap();
+/// assert_eq!(job.lattice.dims, [100, 100, 100]);
+/// ```
+pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
+    o.validate()?;
+    let dims = parse_size(&o.size)?;
+    let max_um = dims.iter().copied().min().unwrap_or(1) as f64 * o.resolution * 4.0;
+    let cement_psd = o.psd_options().resolve(o.resolution, max_um, base)?;
+    let mut phases = vec![PhaseSpec {
+        phase: phase::C3S,
+        fraction: 1.0,
+        density: phase::info(phase::C3S).map(|p| p.density).unwrap_or(3.15),
+        psd: cement_psd.clone(),
+        psd_label: o.psd_options().label(),
+    }];
+    for s in &o.phase {
+        let (id, f, psd_name) = parse_phase_arg(s)?;
+        if phases.iter().any(|p| p.phase == id) {
+            return Err(Error::invalid(
+                format!("--phase `{s}`"),
+                format!("{} is given twice", phase::name(id)),
+            ));
+        }
+        let psd = if psd_name == "cement" {
+            cement_psd.clone()
+        } else {
+            super::PsdOptions {
+                psd: Some(psd_name.clone()),
+                ..Default::default()
+            }
+            .resolve(o.resolution, max_um, base)?
+        };
+        phases[0].fraction -= f;
+        phases.push(PhaseSpec {
+            phase: id,
+            fraction: f,
+            density: phase::info(id).map(|p| p.density).unwrap_or(2.65),
+            psd,
+            psd_label: psd_name,
+        });
+    }
+    if phases[0].fraction <= 0.0 {
+        return Err(Error::invalid(
+            "--phase",
+            format!(
+                "the other phases take {:.4} of the solids, leaving no cement",
+                1.0 - phases[0].fraction
+            ),
+        ));
+    }
+    let target = match (o.wc, o.solid_fraction, o.porosity) {
+        (Some(w), _, _) => Target::Wc(w),
+        (_, Some(s), _) => Target::SolidFraction(s),
+        (_, _, Some(p)) => Target::Porosity(p),
+        _ => Target::Wc(0.40),
+    };
+    Ok(Job {
+        phases,
+        target,
+        lattice: Lattice::periodic(dims, o.resolution),
+        digitisation: o.digitisation,
+        rsa: RsaParams {
+            dispersion: o.dispersion,
+            max_tries: o.max_tries,
+            allow_shortfall: o.allow_shortfall,
+            fines_share_id: o.fines_share_id,
+        },
+        seed: o.seed,
+        max_diameter_um: o.max_diameter_um,
+    })
+}
+
+/// The options as recorded in the summary's `config`: every set key, the PSD and the
+/// target with their defaults filled in, and the box as `dims`.
+fn recorded_config(o: &GenerateOptions, job: &Job) -> serde_json::Value {
+    let mut v = serde_json::to_value(o).unwrap_or_default();
+    if let Some(m) = v.as_object_mut() {
+        if o.psd_options().is_empty() {
+            m.insert("psd".into(), super::options::DEFAULT_PSD.into());
+        }
+        if o.wc.is_none() && o.solid_fraction.is_none() && o.porosity.is_none() {
+            m.insert("wc".into(), 0.40.into());
+        }
+        m.insert("dims".into(), serde_json::json!(job.lattice.dims));
+        m.retain(|_, v| !v.is_null());
+    }
+    v
+}
+
+/// Where and how the options write.
+fn output_spec(o: &GenerateOptions) -> OutputSpec {
+    OutputSpec {
+        dir: o.out.clone(),
+        name: o.name.clone(),
+        write: WriteOptions {
+            order: o.order,
+            ids: o.ids,
+        },
+        force: o.force,
+    }
+}
+
+/// Memory the machine has available now (MemAvailable of /proc/meminfo), if known.
+pub fn available_memory() -> Option<u64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let kb: u64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kb * 1024)
+}
+
+/// Refuse a job whose estimated peak memory exceeds `max-memory` (default: what the
+/// machine has available), before anything large is allocated.
+fn check_memory(o: &GenerateOptions, job: &Job) -> Result<()> {
+    let est = generate::estimate(job)?;
+    let limit = match &o.max_memory {
+        Some(s) => Some(parse_memory(s)?),
+        None => available_memory(),
+    };
+    if let Some(limit) = limit {
+        if est.peak_bytes > limit {
+            return Err(Error::invalid(
+                "--max-memory",
+                format!(
+                    "the job needs about {:.2} GB of memory (estimated) but --max-memory allows {:.2} GB{}; use a smaller --size",
+                    est.peak_bytes as f64 / 1e9,
+                    limit as f64 / 1e9,
+                    if o.max_memory.is_none() { " (the memory available now)" } else { "" }
+                ),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// The clinker data the options ask for, if any.
+fn clinker_of(o: &GenerateOptions) -> Result<Option<ClinkerData>> {
+    match (&o.clinker, &o.pfc, &o.correlation) {
+        (Some(n), _, _) => Ok(Some(ClinkerData::builtin(n)?)),
+        (None, Some(p), Some(r)) => Ok(Some(ClinkerData::from_files(p, r)?)),
+        (None, None, None) => Ok(None),
+        _ => Err(Error::invalid(
+            "--pfc",
+            "give --clinker NAME, or --pfc FILE --correlation ROOT",
+        )),
+    }
+}
+
+/// The pack method of the options: the engine on the options' thread budget.
+fn pack_method(o: &GenerateOptions) -> PackMethod {
+    let mut m = PackMethod::new(CofSource::Fixed(0.0));
+    m.min_diameter = o.pack_min_diameter;
+    m.tolerance = o.tolerance;
+    m.max_rounds = o.pack_rounds;
+    m.params.threads = o.threads;
+    m
+}
+
+/// Run one generation: check the outputs, place (RSA or the engine), distribute the
+/// clinker phases, write the images, exports and summary. Nothing is printed.
+pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
+    let start = Instant::now();
+    let progress = ctx.progress;
+    let job = job_of(o, ctx.base.as_deref())?;
+    let out = output_spec(o);
+    if out.write.ids == IdScheme::Cemhyd3d && job.lattice.dims != [100, 100, 100] {
+        return Err(Error::invalid(
+            "--ids cemhyd3d",
+            "needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images",
+        ));
+    }
+    check_memory(o, &job)?;
+    // Exports are checked before the run, so a bad path fails at once.
+    let formats = match &o.export {
+        Some(list) => Format::parse_list(list)?,
+        None => vec![],
+    };
+    let export_opts = ExportOptions {
+        seed: Some(job.seed),
+        values: match o.export_solid.as_deref() {
+            None => VoxelValues::Phase,
+            Some("all") => VoxelValues::Solid(Default::default()),
+            Some(list) => VoxelValues::Solid(SolidPhases::parse(list)?),
+        },
+        ..Default::default()
+    };
+    let export_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
+    for &f in &formats {
+        export::check_output_with(f, &export_path(f), o.force, &export_opts)?;
+    }
+    let clinker = clinker_of(o)?;
+    out.check()?;
+    let (mut g, method_reason, packing) = match o.method {
+        Method::Rsa => (generate::run(&job, progress)?, None, None),
+        Method::Pack | Method::Auto => pack_or_auto(o, &job, progress)?,
+    };
+    let clinker_report = match &clinker {
+        Some(data) => Some(crate::clinker::distribute_with_particles(
+            &mut g.placement.phases,
+            &g.placement.particles_image,
+            data,
+            crate::rng::derive_seed(job.seed, "clinker"),
+            progress,
+        )?),
+        None => None,
+    };
+    generate::write_images(&g, &out, o.threads)?;
+    let mut exported = Vec::new();
+    for &f in &formats {
+        let files = if f == Format::Vtp {
+            export::write_particles(
+                &export_path(f),
+                &g.placement.particles,
+                job.lattice.resolution_um,
+                &export_opts,
+            )?
+        } else {
+            export::write(
+                f,
+                &export_path(f),
+                &g.placement.phases,
+                Some(&g.placement.particles_image),
+                &export_opts,
+            )?
+        };
+        exported.extend(files);
+    }
+    if o.render {
+        exported.extend(crate::render::write_pictures(
+            &g.placement.phases,
+            &out.dir,
+            &out.name,
+            &[],
+            4,
+        )?);
+    }
+    let shown_dir = ctx.record_dir.clone().unwrap_or_else(|| out.dir.clone());
+    let shown = OutputSpec {
+        dir: shown_dir.clone(),
+        ..out.clone()
+    };
+    let mut paths: Vec<String> = shown
+        .paths()
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect();
+    for f in &exported {
+        if let Some(name) = f.file_name() {
+            paths.push(shown_dir.join(name).display().to_string());
+        }
+    }
+    let mut config = recorded_config(o, &job);
+    if let (Some(m), Some(d)) = (config.as_object_mut(), &ctx.record_dir) {
+        m.insert("out".into(), d.display().to_string().into());
+    }
+    let mut summary = generate::summarize(&g, config, paths.clone(), start.elapsed().as_secs_f64());
+    summary.clinker = clinker_report.map(|r| serde_json::to_value(r).unwrap_or_default());
+    if let Some(p) = &packing {
+        summary.method = "pack".into();
+        summary.warnings.push(format!(
+            "z is not periodic: the box was cut from z = {} to {} of a bed walled at the bottom and top (x and y are periodic)",
+            p.cut_z[0], p.cut_z[1]
+        ));
+        let miss = (summary.solid_fraction - p.solid_fraction_target).abs();
+        if miss > p.tolerance && p.table.is_none() {
+            summary.warnings.push(format!(
+                "the achieved solid fraction {:.4} is {miss:.4} from the target {:.4} at the given --cof {}",
+                summary.solid_fraction, p.solid_fraction_target, p.cof_used
+            ));
+        } else if miss > p.tolerance {
+            summary.warnings.push(format!(
+                "the achieved solid fraction {:.4} is {miss:.4} from the target {:.4} after {} packing runs (tolerance {}); allow more with --pack-rounds",
+                summary.solid_fraction, p.solid_fraction_target, p.rounds.len(), p.tolerance
+            ));
+        }
+    }
+    summary.method_reason = method_reason;
+    summary.packing = packing;
+    generate::write_summary(&out.paths()[3], &summary)?;
+    Ok(Outcome {
+        summary,
+        outputs: paths,
+    })
+}
+
+/// `method = pack` or `auto`: find (or make) the table, choose, pack.
+fn pack_or_auto(
+    o: &GenerateOptions,
+    job: &Job,
+    progress: &dyn Progress,
+) -> Result<(Generated, Option<String>, Option<PackReport>)> {
+    let mut m = pack_method(o);
+    if let Some(c) = o.cof {
+        if o.method == Method::Auto {
+            return Err(bad(
+                "cof",
+                c,
+                "fixes the packing: use it with --method pack",
+            ));
+        }
+        m.cof = CofSource::Fixed(c);
+        let (g, r) = packed::run(job, &m, format!("pack at the given cof {c}"), progress)?;
+        return Ok((g, Some(r.method_reason.clone()), Some(r)));
+    }
+    let cache = cache_dir(o);
+    let (table, origin) = match packed::find_table(job, &m, o.calibration.as_deref(), Some(&cache))?
+    {
+        Some(found) => found,
+        None => {
+            progress.note(&format!(
+                "no calibration table for these grains: calibrating the engine now ({} runs on a {}x{} bed; cached in {})",
+                packed::CALIBRATION_COFS.len(),
+                job.lattice.dims[0],
+                job.lattice.dims[1],
+                cache.display()
+            ));
+            let t = packed::calibrate_for(
+                job,
+                &m,
+                &o.psd_options().label(),
+                &packed::CALIBRATION_SEEDS,
+            )?;
+            let p = packed::store_table(job, &m, &t, &cache)?;
+            (t, TableOrigin::Calibrated(p))
+        }
+    };
+    let reason = if o.method == Method::Auto {
+        let (pack, why) = packed::choose(job, &table, m.min_diameter)?;
+        if !pack {
+            return Ok((
+                generate::run(job, progress)?,
+                Some(format!("{why} (table: {origin})")),
+                None,
+            ));
+        }
+        format!("{why} (table: {origin})")
+    } else {
+        format!("pack (table: {origin})")
+    };
+    m.cof = CofSource::Table(Box::new(table), origin.to_string());
+    let (g, r) = packed::run(job, &m, reason.clone(), progress)?;
+    Ok((g, Some(reason), Some(r)))
+}
+
+/// What `generate --dry-run` prints: the plan per phase and class, the memory and time
+/// estimate, and for the engine methods the table that would be used. Nothing is
+/// written.
+pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
+    use std::fmt::Write as _;
+    let job = job_of(o, base)?;
+    let lib = crate::GrainLibrary::new();
+    let plan = generate::plan(&job, &lib)?;
+    let solid = generate::solid_fraction_of(&job)?;
+    let mut s = String::new();
+    let d = job.lattice.dims;
+    let _ = writeln!(
+        s,
+        "box {}x{}x{} at {} um/voxel ({} voxels), solid fraction target {:.4}",
+        d[0],
+        d[1],
+        d[2],
+        job.lattice.resolution_um,
+        job.lattice.len(),
+        solid
+    );
+    let mut particles = 0usize;
+    for p in &plan {
+        let _ = writeln!(
+            s,
+            "phase {} ({}): {} voxels",
+            p.phase,
+            phase::name(p.phase),
+            p.target_voxels
+        );
+        for c in &p.classes {
+            particles += c.count;
+            let _ = writeln!(
+                s,
+                "  d={:>3} voxels  {:>8} particles x {:>7} voxels  requested {:.4}  achieved {:.4}",
+                c.diameter, c.count, c.voxels_each, c.requested_fraction, c.achieved_fraction
+            );
+        }
+    }
+    let est = generate::estimate(&job)?;
+    let _ = writeln!(
+        s,
+        "{particles} particles; estimated peak memory {:.0} MB, time {:.1} s (2-core reference machine)",
+        est.peak_bytes as f64 / 1e6,
+        est.seconds
+    );
+    if o.method != Method::Rsa && o.cof.is_none() {
+        let m = pack_method(o);
+        let method = format!("{:?}", o.method).to_lowercase();
+        match packed::find_table(&job, &m, o.calibration.as_deref(), Some(&cache_dir(o)))? {
+            Some((t, origin)) => {
+                let (lo, hi) = t.range();
+                let _ = writeln!(s, "method {method}: calibration table {origin}, packed fraction {lo:.4} to {hi:.4}");
+                if o.method == Method::Auto {
+                    let (pack, why) = packed::choose(&job, &t, m.min_diameter)?;
+                    let _ = writeln!(s, "{} {why}", if pack { "packs:" } else { "no packing:" });
+                }
+            }
+            None => {
+                let _ = writeln!(
+                    s,
+                    "method {method}: no calibration table for these grains; the run calibrates first ({} engine runs)",
+                    packed::CALIBRATION_COFS.len()
+                );
+            }
+        }
+    }
+    Ok(s)
+}
