@@ -5,8 +5,112 @@
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 
-/// Version of the table layout.
-pub const SCHEMA_VERSION: u32 = 1;
+/// Version of the table layout: 2 records the engine settings as typed data
+/// ([`EngineSettings`]); tables of schema 1 (option strings) are still read.
+pub const SCHEMA_VERSION: u32 = 2;
+
+/// The engine settings a table was made with: those that move the packing fraction
+/// reached at a given `cof` (mode, C_E, s_v, gravity and its exponent, vibration, the
+/// stop rule's window) and the stop rule's window length and cap.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct EngineSettings {
+    /// Engine mode.
+    pub mode: crate::pack::Mode,
+    /// C_E (Eq. 5).
+    pub ce: f64,
+    /// s_v (Eq. 6).
+    pub sv: f64,
+    /// Dimensionless gravity on a grain of 18 voxels.
+    pub gravity: f64,
+    /// Gravity's size exponent.
+    pub gravity_exponent: f64,
+    /// Vibration as a fraction of gravity.
+    pub vibration: f64,
+    /// The window the stop rule watches.
+    pub stop_on: crate::pack::StopMeasure,
+    /// Iterations per stop-rule window.
+    pub window: u64,
+    /// Iteration cap.
+    pub max_iterations: u64,
+}
+
+impl EngineSettings {
+    /// The settings of `params`.
+    ///
+    /// ```
+    /// let s = cempack::calibrate::EngineSettings::of(&cempack::pack::PackParams::default());
+    /// assert_eq!(s.sv, 3.0);
+    /// ```
+    pub fn of(params: &crate::pack::PackParams) -> Self {
+        EngineSettings {
+            mode: params.mode,
+            ce: params.ce,
+            sv: params.sv,
+            gravity: params.gravity,
+            gravity_exponent: params.gravity_exponent,
+            vibration: params.vibration,
+            stop_on: params.stop.measure,
+            window: params.stop.window,
+            max_iterations: params.stop.max_iterations,
+        }
+    }
+
+    /// The settings of a schema-1 table's option strings (`--sv=2` or `--sv 2`); an
+    /// option it does not name is `cempack pack`'s default.
+    fn from_options(options: &[String]) -> Result<Self> {
+        let d = Self::of(&crate::pack::PackParams {
+            stop: crate::pack::StopRule {
+                max_iterations: 20_000,
+                ..Default::default()
+            },
+            ..Default::default()
+        });
+        let num = |key: &str, default: f64| -> Result<f64> {
+            match option_value(options, key) {
+                None => Ok(default),
+                Some(v) => v.parse().map_err(|_| {
+                    Error::invalid(
+                        "calibration",
+                        format!("schema-1 option --{key}={v} is not a number"),
+                    )
+                }),
+            }
+        };
+        let mode = match option_value(options, "mode") {
+            None | Some("contact") => crate::pack::Mode::Contact,
+            Some("gravity") => crate::pack::Mode::Gravity,
+            Some("rsa") => crate::pack::Mode::Rsa,
+            Some(other) => {
+                return Err(Error::invalid(
+                    "calibration",
+                    format!("schema-1 option --mode={other} is unknown"),
+                ))
+            }
+        };
+        let stop_on = match option_value(options, "stop-on") {
+            None | Some("bulk") => crate::pack::StopMeasure::Bulk,
+            Some("deep") => crate::pack::StopMeasure::Deep,
+            Some(other) => {
+                return Err(Error::invalid(
+                    "calibration",
+                    format!("schema-1 option --stop-on={other} is unknown"),
+                ))
+            }
+        };
+        Ok(EngineSettings {
+            mode,
+            ce: num("ce", d.ce)?,
+            sv: num("sv", d.sv)?,
+            gravity: num("gravity", d.gravity)?,
+            gravity_exponent: num("gravity-exponent", d.gravity_exponent)?,
+            vibration: num("vibration", d.vibration)?,
+            stop_on,
+            window: num("window", d.window as f64)? as u64,
+            max_iterations: num("max-iterations", d.max_iterations as f64)? as u64,
+        })
+    }
+}
 
 /// Points below this mean packing fraction are left out of the lookups: no bed formed
 /// (at high `cof` a cloud of large grains in a narrow box hangs on friction arches and
@@ -47,6 +151,7 @@ pub struct CalibrationPoint {
 
 /// A calibration table.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "TableFile")]
 pub struct CalibrationTable {
     /// [`SCHEMA_VERSION`].
     pub schema_version: u32,
@@ -58,8 +163,8 @@ pub struct CalibrationTable {
     pub resolution_um: f64,
     /// What the grains were (PSD name or file, or the mono size).
     pub grains: String,
-    /// Every option of the packing runs (the `cempack pack` arguments).
-    pub pack_options: Vec<String>,
+    /// The engine settings of the runs.
+    pub engine_settings: EngineSettings,
     /// Points in ascending `cof`.
     pub points: Vec<CalibrationPoint>,
     /// The packed grains as [`grains_key`] spells them: what `generate --method pack`
@@ -72,6 +177,57 @@ pub struct CalibrationTable {
     /// Smallest packed nominal diameter (voxels), for a PSD.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min_diameter: Option<u32>,
+}
+
+/// A table as stored: schema 2, or schema 1 with the engine settings as option strings.
+#[derive(Deserialize)]
+struct TableFile {
+    schema_version: u32,
+    engine: String,
+    digitisation: String,
+    resolution_um: f64,
+    grains: String,
+    #[serde(default)]
+    engine_settings: Option<EngineSettings>,
+    #[serde(default)]
+    pack_options: Option<Vec<String>>,
+    points: Vec<CalibrationPoint>,
+    #[serde(default)]
+    grains_key: Option<String>,
+    #[serde(default)]
+    dims: Option<[usize; 3]>,
+    #[serde(default)]
+    min_diameter: Option<u32>,
+}
+
+impl TryFrom<TableFile> for CalibrationTable {
+    type Error = Error;
+    fn try_from(f: TableFile) -> Result<Self> {
+        let engine_settings = match (f.schema_version, f.engine_settings, f.pack_options) {
+            (2, Some(s), _) => s,
+            (1, _, Some(options)) => EngineSettings::from_options(&options)?,
+            (v, _, _) => {
+                return Err(Error::invalid(
+                    "calibration",
+                    format!(
+                    "table schema {v}: this cempack reads schema 2 (and 1, with `pack_options`)"
+                ),
+                ))
+            }
+        };
+        Ok(CalibrationTable {
+            schema_version: SCHEMA_VERSION,
+            engine: f.engine,
+            digitisation: f.digitisation,
+            resolution_um: f.resolution_um,
+            grains: f.grains,
+            engine_settings,
+            points: f.points,
+            grains_key: f.grains_key,
+            dims: f.dims,
+            min_diameter: f.min_diameter,
+        })
+    }
 }
 
 /// The canonical spelling of a bed's grains: digitisation, resolution and every class's
@@ -127,9 +283,10 @@ pub fn grains_key_of_shares(
 /// One run of a grid: cof, seed, bulk packing fraction, coordination, iterations, stop.
 type GridRun = (f64, u64, f64, f64, u64, String);
 
-/// Run the engine at every `cof` and seed on `spec` (runs in parallel on the rayon pool;
-/// each run is independent, so the table is the same for any thread count) and build
-/// the table. `params` gives everything but `cof` and `seed`.
+/// Run the engine at every `cof` and seed on `spec` and build the table. `params` gives
+/// everything but `cof` and `seed`; its `threads` is the budget: that many runs at a
+/// time on a pool of their own, each on one engine thread (the runs are independent,
+/// so the table is the same for any count).
 ///
 /// ```no_run
 /// use cempack::pack::{BedSpec, GrainClass, PackParams};
@@ -152,23 +309,29 @@ pub fn run_grid(
         .iter()
         .flat_map(|&c| seeds.iter().map(move |&s| (c, s)))
         .collect();
-    let runs: Vec<Result<GridRun>> = jobs
-        .par_iter()
-        .map(|&(cof, seed)| {
-            let mut p = params.clone();
-            p.cof = cof;
-            p.seed = seed;
-            let r = crate::pack::run(&p, spec, &crate::progress::Silent)?;
-            Ok((
-                cof,
-                seed,
-                r.measures.packing_fraction_bulk,
-                r.measures.coordination_mean,
-                r.iterations,
-                r.stop_reason.name().to_string(),
-            ))
-        })
-        .collect();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(params.threads.max(1))
+        .build()
+        .map_err(|e| Error::invalid("threads", e.to_string()))?;
+    let runs: Vec<Result<GridRun>> = pool.install(|| {
+        jobs.par_iter()
+            .map(|&(cof, seed)| {
+                let mut p = params.clone();
+                p.cof = cof;
+                p.seed = seed;
+                p.threads = 1;
+                let r = crate::pack::run(&p, spec, &crate::progress::Silent)?;
+                Ok((
+                    cof,
+                    seed,
+                    r.measures.packing_fraction_bulk,
+                    r.measures.coordination_mean,
+                    r.iterations,
+                    r.stop_reason.name().to_string(),
+                ))
+            })
+            .collect()
+    });
     let runs: Vec<_> = runs.into_iter().collect::<Result<_>>()?;
     let points = cofs
         .iter()
@@ -181,14 +344,14 @@ pub fn run_grid(
             CalibrationPoint::from_runs(c, &of)
         })
         .collect();
-    let options = pack_options_of(params, spec.dims);
+
     Ok(CalibrationTable {
         schema_version: SCHEMA_VERSION,
         engine: engine_id(),
         digitisation: spec.digitisation.name().into(),
         resolution_um: spec.resolution_um,
         grains: grains.into(),
-        pack_options: options,
+        engine_settings: EngineSettings::of(params),
         points,
         grains_key: Some(grains_key(
             spec.digitisation,
@@ -208,34 +371,8 @@ const BUILTIN: &[(&str, &str)] = &[
     ("cement152", include_str!("tables/cement152.json")),
 ];
 
-/// The `pack_options` of a table made by [`run_grid`] with `params` on a bed of `dims`:
-/// the [`physics_options`] (`--stop-on` only when not `bulk`), the stop window and the
-/// cap, then the box, each as `--option=value`.
-///
-/// ```
-/// use cempack::packed::{CofSource, PackMethod};
-/// let t = cempack::calibrate::builtin("mono-r9").unwrap();
-/// let m = PackMethod::new(CofSource::Fixed(0.0));
-/// let mut o = cempack::calibrate::pack_options_of(&m.params, t.dims.unwrap());
-/// o.push(format!("--min-diameter={}", t.min_diameter.unwrap()));
-/// assert_eq!(o, t.pack_options);
-/// ```
-pub fn pack_options_of(params: &crate::pack::PackParams, dims: [usize; 3]) -> Vec<String> {
-    let mut options: Vec<String> = physics_options(params)
-        .into_iter()
-        .filter(|(k, v)| !(*k == "stop-on" && v == "bulk"))
-        .map(|(k, v)| format!("--{k}={v}"))
-        .collect();
-    options.insert(6, format!("--window={}", params.stop.window));
-    options.insert(
-        7,
-        format!("--max-iterations={}", params.stop.max_iterations),
-    );
-    options.push(format!("--box={}x{}x{}", dims[0], dims[1], dims[2]));
-    options
-}
-
-/// The value of option `--key` in `options`, given as `--key=value` or `--key value`.
+/// The value of option `--key` in `options`, given as `--key=value` or `--key value`
+/// (how schema-1 tables spell their engine settings).
 ///
 /// ```
 /// let o: Vec<String> = ["--radius", "4", "--sv=2"].iter().map(|s| s.to_string()).collect();
@@ -360,7 +497,7 @@ impl CalibrationTable {
     /// Refuse a table made by another engine or for another digitisation rule.
     ///
     /// ```
-    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), pack_options: vec![], points: vec![], grains_key: None, dims: None, min_diameter: None };
+    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![], grains_key: None, dims: None, min_diameter: None };
     /// assert!(t.check_current("paper").is_ok());
     /// t.engine = "cempack-engine r0".into();
     /// assert!(t.check_current("paper").unwrap_err().to_string().contains("stale"));
@@ -397,38 +534,36 @@ impl CalibrationTable {
         Ok(())
     }
 
-    /// Refuse a table whose runs used other engine settings ([`physics_options`]) than
-    /// `params`: its packing fractions would not be the ones these settings reach. An
-    /// option is read as `--option=value` or `--option value` ([`option_value`];
-    /// numbers compared as numbers); one missing from `pack_options` stands for
-    /// `cempack pack`'s default (the [`PackParams`](crate::pack::PackParams) default).
+    /// Refuse a table whose runs used other engine settings ([`physics_options`]: mode,
+    /// C_E, s_v, gravity, its exponent, vibration, the stop rule's window) than `params`:
+    /// its packing fractions would not be the ones these settings reach.
     ///
     /// ```
     /// use cempack::pack::{PackParams, StopMeasure};
-    /// # let p0 = PackParams::default();
-    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), pack_options: vec![format!("--sv={}", p0.sv)], points: vec![], grains_key: None, dims: None, min_diameter: None };
+    /// let t = cempack::calibrate::builtin("mono-r9").unwrap();
     /// let mut p = PackParams::default();
     /// assert!(t.check_settings(&p).is_ok());
     /// p.stop.measure = StopMeasure::Deep;
     /// assert!(t.check_settings(&p).unwrap_err().to_string().contains("--stop-on=bulk"));
     /// p = PackParams::default();
     /// p.sv = 1.0;
-    /// assert!(t.check_settings(&p).unwrap_err().to_string().contains("--sv=1"));
-    /// // Options as typed (`--sv 2`); `--ce=500.0` is 500.
-    /// t.pack_options = vec!["--sv".into(), "2".into(), "--ce=500.0".into()];
-    /// assert!(t.check_settings(&PackParams::default()).unwrap_err().to_string().contains("--sv=2"));
-    /// p.sv = 2.0;
-    /// assert!(t.check_settings(&p).is_ok());
+    /// assert!(t.check_settings(&p).unwrap_err().to_string().contains("--sv=3"));
     /// ```
     pub fn check_settings(&self, params: &crate::pack::PackParams) -> Result<()> {
-        let defaults = physics_options(&crate::pack::PackParams::default());
-        for ((key, run), (_, default)) in physics_options(params).into_iter().zip(defaults) {
-            let table = option_value(&self.pack_options, key).unwrap_or(&default);
-            let same = match (table.parse::<f64>(), run.parse::<f64>()) {
-                (Ok(a), Ok(b)) => a == b,
-                _ => table == run,
-            };
-            if !same {
+        let mut table_params = params.clone();
+        let s = &self.engine_settings;
+        table_params.mode = s.mode;
+        table_params.ce = s.ce;
+        table_params.sv = s.sv;
+        table_params.gravity = s.gravity;
+        table_params.gravity_exponent = s.gravity_exponent;
+        table_params.vibration = s.vibration;
+        table_params.stop.measure = s.stop_on;
+        for ((key, table), (_, run)) in physics_options(&table_params)
+            .into_iter()
+            .zip(physics_options(params))
+        {
+            if table != run {
                 return Err(Error::invalid(
                     "calibration",
                     format!(
@@ -445,7 +580,7 @@ impl CalibrationTable {
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.62), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
     /// assert_eq!(t.range(), (0.52, 0.62));
     /// ```
     pub fn range(&self) -> (f64, f64) {
@@ -465,7 +600,7 @@ impl CalibrationTable {
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.630), p(0.3, 0.634), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.630), p(0.3, 0.634), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
     /// let m = t.monotone();
     /// assert_eq!(m.len(), 2);
     /// assert!((m[0].0 - 0.15).abs() < 1e-12 && (m[0].1 - 0.632).abs() < 1e-12);
@@ -501,7 +636,7 @@ impl CalibrationTable {
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.62), p(0.7, 0.55), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(0.7, 0.55), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
     /// assert!((t.cof_for(0.585).unwrap() - 0.35).abs() < 1e-12);
     /// assert!(t.cof_for(0.64).unwrap_err().to_string().contains("densest"));
     /// ```

@@ -37,6 +37,10 @@ pub enum Error {
         /// What is wrong with it.
         message: String,
     },
+    /// A batch study failed: the message names the plan file, line and key, or the job
+    /// and what went wrong in it.
+    #[error("{0}")]
+    Study(String),
     /// RSA could not place a particle.
     #[error(
         "could not place a particle of phase {phase} with diameter {diameter} voxels \

@@ -11,6 +11,7 @@
 //! - [`pack`]: the paper's discrete packing engine (RSA cloud, pseudo-contact mechanics);
 //! - [`pipeline`]: the typed job options and the one call that runs a job;
 //! - [`generate`]: the whole job, PSD in, images out;
+//! - [`study`]: batch studies over plans of jobs;
 //! - [`clinker`]: clinker phases from measured correlation functions;
 //! - [`analysis`]: two-point correlation (FFT) and surface-area fractions;
 //! - [`render`]: PNG slices and SVG plots;
@@ -40,6 +41,7 @@ pub mod progress;
 pub mod psd;
 pub mod render;
 pub mod rng;
+pub mod study;
 pub mod summary;
 
 pub use error::{Error, Result};

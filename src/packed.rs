@@ -119,6 +119,9 @@ pub struct PackRound {
     pub stop_reason: String,
     /// Seconds of the engine run.
     pub seconds: f64,
+    /// Worker threads the engine ran on.
+    #[serde(default)]
+    pub threads: usize,
 }
 
 /// What the pack method did (the summary's `packing` key).
@@ -401,6 +404,7 @@ fn round(
                 iterations: r.iterations,
                 stop_reason: format!("bed-too-short ({top} voxels)"),
                 seconds,
+                threads: params.threads,
             },
             None,
         ));
@@ -454,6 +458,7 @@ fn round(
             iterations: r.iterations,
             stop_reason: r.stop_reason.name().into(),
             seconds,
+            threads: params.threads,
         },
         Some((placement, top, [z0, z0 + nz], fines_voxels)),
     ))
@@ -471,7 +476,7 @@ fn reachable(table: &CalibrationTable, packed_share: f64) -> [f64; 2] {
 ///
 /// ```
 /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-/// # let t = cempack::calibrate::CalibrationTable { schema_version: 1, engine: String::new(), digitisation: "genmic".into(), resolution_um: 1.0, grains: String::new(), pack_options: vec![], points: vec![p(0.0, 0.62), p(2.0, 0.40)], grains_key: None, dims: None, min_diameter: None };
+/// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: "genmic".into(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(2.0, 0.40)], grains_key: None, dims: None, min_diameter: None };
 /// let job = cempack::generate::example_job([60, 60, 60], 0.6);
 /// let (pack, why) = cempack::packed::choose(&job, &t, 5).unwrap();
 /// assert!(!pack && why.contains("RSA"));
@@ -760,8 +765,6 @@ pub fn calibrate_for(
     let mut t = crate::calibrate::run_grid(&m.params, &spec, &CALIBRATION_COFS, seeds, grains)?;
     t.grains_key = Some(grains_key_for(job, m.min_diameter)?);
     t.min_diameter = Some(m.min_diameter);
-    t.pack_options
-        .push(format!("--min-diameter={}", m.min_diameter));
     Ok(t)
 }
 

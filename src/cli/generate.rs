@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 
 /// Options of `cempack generate`.
 #[derive(Debug, Clone, Args)]
-#[command(args_override_self = true)]
+#[command(args_override_self = true, allow_negative_numbers = true)]
 pub struct GenerateArgs {
     #[command(flatten)]
     pub options: GenerateOptions,

@@ -6,6 +6,7 @@ use clap::Args;
 
 /// Options of `cempack pack`.
 #[derive(Debug, Clone, Args)]
+#[command(allow_negative_numbers = true)]
 pub struct PackArgs {
     #[command(flatten)]
     pub options: PackOptions,

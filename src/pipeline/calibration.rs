@@ -3,9 +3,7 @@
 //! (`formats/calibration.md`).
 
 use super::bed::{pack, PackOptions};
-use crate::calibrate::{
-    engine_id, grains_key, pack_options_of, CalibrationPoint, CalibrationTable, SCHEMA_VERSION,
-};
+use crate::calibrate::{engine_id, grains_key, CalibrationPoint, CalibrationTable, SCHEMA_VERSION};
 use crate::error::{Error, Result};
 use crate::pack::GrainClass;
 use crate::progress::Progress;
@@ -103,7 +101,7 @@ pub fn calibrate(
         digitisation: rule.name().into(),
         resolution_um: bed.resolution_um,
         grains: last.grains.source.clone(),
-        pack_options: pack_options_of(&bed.params(), last.box_),
+        engine_settings: crate::calibrate::EngineSettings::of(&bed.params()),
         points,
         grains_key: Some(grains_key(rule, bed.resolution_um, &classes)),
         dims: Some(last.box_),

@@ -270,24 +270,31 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         None => None,
     };
     generate::write_images(&g, &out, o.threads)?;
+    // The exporters' parallel compression runs on a pool of the job's thread budget.
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(o.threads)
+        .build()
+        .map_err(|e| Error::invalid("--threads", e.to_string()))?;
     let mut exported = Vec::new();
     for &f in &formats {
-        let files = if f == Format::Vtp {
-            export::write_particles(
-                &export_path(f),
-                &g.placement.particles,
-                job.lattice.resolution_um,
-                &export_opts,
-            )?
-        } else {
-            export::write(
-                f,
-                &export_path(f),
-                &g.placement.phases,
-                Some(&g.placement.particles_image),
-                &export_opts,
-            )?
-        };
+        let files = pool.install(|| {
+            if f == Format::Vtp {
+                export::write_particles(
+                    &export_path(f),
+                    &g.placement.particles,
+                    job.lattice.resolution_um,
+                    &export_opts,
+                )
+            } else {
+                export::write(
+                    f,
+                    &export_path(f),
+                    &g.placement.phases,
+                    Some(&g.placement.particles_image),
+                    &export_opts,
+                )
+            }
+        })?;
         exported.extend(files);
     }
     if o.render {

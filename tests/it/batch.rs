@@ -304,7 +304,8 @@ fn plan_error_empty_sweep() {
 fn plan_error_value_that_does_not_parse() {
     let e = plan_error("bad_value.toml");
     assert!(
-        e.contains("bad_value.toml:5: wc: invalid value 'lots' for '--wc <W>'"),
+        e.contains("bad_value.toml:5: wc: job wc-lots_r1-")
+            && e.contains("invalid type: string \"lots\", expected f64"),
         "{e}"
     );
 }
@@ -314,7 +315,25 @@ fn plan_error_value_out_of_range() {
     let e = plan_error("bad_wc.toml");
     assert!(
         e.contains("bad_wc.toml:5: wc: job wc-m0.3_r1-")
-            && e.contains("w/c must be a positive number, got -0.3"),
+            && e.contains("invalid --wc -0.3: must be a water/solids mass ratio above 0"),
+        "{e}"
+    );
+}
+
+#[test]
+fn plan_error_wrong_type_in_the_base_table() {
+    let e = plan_error("wrong_type.toml");
+    assert!(
+        e.contains("wrong_type.toml:5: dispersion: job ") && e.contains("expected u32"),
+        "{e}"
+    );
+}
+
+#[test]
+fn plan_error_duplicate_key() {
+    let e = plan_error("duplicate.toml");
+    assert!(
+        e.contains("duplicate.toml:5:") && e.contains("duplicate key"),
         "{e}"
     );
 }

@@ -1,7 +1,31 @@
 //! `cempack calibrate` and the cof lookup of its table.
 
-use crate::common::{cempack, scratch, stderr};
+use crate::common::{cempack, fixture, scratch, stderr};
 use cempack::calibrate::CalibrationTable;
+
+#[test]
+fn a_schema_1_table_is_still_read() {
+    let dir = fixture("calibration-cache");
+    let f = std::fs::read_dir(&dir)
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    let t: CalibrationTable = serde_json::from_slice(&std::fs::read(&f).unwrap()).unwrap();
+    assert_eq!(t.schema_version, 2);
+    assert_eq!(t.engine_settings.max_iterations, 5000);
+    assert_eq!(t.engine_settings.gravity, 16.0 / 3.0);
+    t.check_settings(
+        &cempack::packed::PackMethod::new(cempack::packed::CofSource::Fixed(0.0)).params,
+    )
+    .unwrap();
+    let future = r#"{"schema_version": 3, "engine": "e", "digitisation": "genmic", "resolution_um": 1.0, "grains": "g", "points": []}"#;
+    let e = serde_json::from_str::<CalibrationTable>(future)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("table schema 3"), "{e}");
+}
 
 #[test]
 fn calibration_table_is_monotone_and_looks_up_cof() {
@@ -31,15 +55,12 @@ fn calibration_table_is_monotone_and_looks_up_cof() {
         serde_json::from_slice(&std::fs::read(out.join("calibration.json")).unwrap()).unwrap();
     t.check_current("paper").unwrap();
     assert!(t.check_current("genmic").is_err());
-    // The options as typed, then the engine settings left at their defaults.
-    assert_eq!(&t.pack_options[..2], ["--radius", "4"]);
-    for o in ["--sv=3", "--ce=500", "--stop-on=bulk", "--mode=contact"] {
-        assert!(
-            t.pack_options.iter().any(|x| x == o),
-            "{o}: {:?}",
-            t.pack_options
-        );
-    }
+    // The engine settings of the runs, typed (schema 2).
+    assert_eq!(t.schema_version, 2);
+    assert_eq!(t.engine_settings.sv, 3.0);
+    assert_eq!(t.engine_settings.ce, 500.0);
+    assert_eq!(t.engine_settings.mode, cempack::pack::Mode::Contact);
+    assert_eq!(t.engine_settings.stop_on, cempack::pack::StopMeasure::Bulk);
     let mut p = cempack::pack::PackParams::default();
     t.check_settings(&p).unwrap();
     p.stop.measure = cempack::pack::StopMeasure::Deep;

@@ -280,6 +280,106 @@ fn config_file_sets_options_and_flags_override() {
 }
 
 #[test]
+fn config_errors_name_the_file_line_and_key() {
+    let err = |name: &str| {
+        let cfg = fixture(&format!("config/{name}"));
+        run_err(
+            &format!("config-{name}"),
+            &["--config", cfg.to_str().unwrap()],
+        )
+    };
+    let e = err("wrong_type.toml");
+    assert!(
+        e.contains("wrong_type.toml:2: wc: invalid type: string \"lots\", expected f64"),
+        "{e}"
+    );
+    let e = err("negative.toml");
+    assert!(
+        e.contains("negative.toml:3: wc: -0.3: must be a water/solids mass ratio above 0"),
+        "{e}"
+    );
+    let e = err("duplicate.toml");
+    assert!(
+        e.contains("duplicate.toml:3: wc:") && e.contains("duplicate key"),
+        "{e}"
+    );
+    // A negative number on the command line reaches the range check too.
+    let e = run_err("negative-flag", &["--wc", "-0.4"]);
+    assert!(
+        e.contains("invalid --wc -0.4: must be a water/solids mass ratio"),
+        "{e}"
+    );
+}
+
+#[test]
+fn a_json_job_runs_like_the_same_flags() {
+    let a = scratch("json-job");
+    let b = scratch("json-job-flags");
+    let job = fixture("config/job.json");
+    run_ok(&[
+        "generate",
+        "--config",
+        job.to_str().unwrap(),
+        "--out",
+        a.to_str().unwrap(),
+        "--quiet",
+    ]);
+    run_ok(&[
+        "generate",
+        "--method",
+        "rsa",
+        "--size",
+        "30",
+        "--max-diameter-um",
+        "22",
+        "--wc",
+        "0.5",
+        "--seed",
+        "4",
+        "--out",
+        b.to_str().unwrap(),
+        "--quiet",
+    ]);
+    for f in [
+        "microstructure.img",
+        "microstructure.pimg",
+        "microstructure.particles.csv",
+    ] {
+        assert_eq!(
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+            "{f}"
+        );
+    }
+}
+
+#[test]
+fn threads_reach_the_packing_engine() {
+    let dir = scratch("pack-threads");
+    run_ok(&[
+        "generate",
+        "--method",
+        "pack",
+        "--cof",
+        "2",
+        "--size",
+        "40",
+        "--max-diameter-um",
+        "20",
+        "--threads",
+        "2",
+        "--out",
+        dir.to_str().unwrap(),
+        "--quiet",
+    ]);
+    let json: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("microstructure.json")).unwrap()).unwrap();
+    let rounds = json["packing"]["rounds"].as_array().unwrap();
+    assert!(!rounds.is_empty());
+    assert!(rounds.iter().all(|r| r["threads"] == 2), "{rounds:?}");
+}
+
+#[test]
 fn refuses_to_overwrite_without_force() {
     let dir = scratch("force");
     let d = dir.to_str().unwrap();
@@ -536,11 +636,11 @@ fn error_particle_larger_than_box() {
 fn error_wc_not_positive() {
     let e = run_err("e-wc0", &["--wc", "0"]);
     assert!(
-        e.contains("invalid wc: w/c must be a positive number, got 0"),
+        e.contains("invalid --wc 0: must be a water/solids mass ratio above 0"),
         "{e}"
     );
     let e = run_err("e-wcneg", &["--wc=-0.2"]);
-    assert!(e.contains("got -0.2"), "{e}");
+    assert!(e.contains("invalid --wc -0.2"), "{e}");
 }
 
 #[test]

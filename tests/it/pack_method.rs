@@ -278,15 +278,18 @@ fn calibration_file_is_used_and_a_stale_or_broken_one_is_refused() {
 fn a_calibration_file_made_with_other_engine_settings_is_refused() {
     let dir = scratch("pm-settings");
     let base = cempack::calibrate::builtin("mono-r9").unwrap();
-    // As `generate` writes them, and as typed to `cempack calibrate` (space form).
-    for (added, replaces, option) in [
-        (&["--stop-on=deep"][..], None, "--stop-on=deep"),
-        (&["--sv", "2"][..], Some("--sv="), "--sv=2"),
+    // A table whose stop rule watched the deep window, and one made with s_v = 2.
+    for (change, option) in [
+        (
+            (|t: &mut cempack::calibrate::CalibrationTable| {
+                t.engine_settings.stop_on = cempack::pack::StopMeasure::Deep
+            }) as fn(&mut cempack::calibrate::CalibrationTable),
+            "--stop-on=deep",
+        ),
+        (|t| t.engine_settings.sv = 2.0, "--sv=2"),
     ] {
         let mut t = base.clone();
-        t.pack_options
-            .retain(|o| replaces.map_or(true, |r: &str| !o.starts_with(r)));
-        t.pack_options.extend(added.iter().map(|a| a.to_string()));
+        change(&mut t);
         let file = dir.join(format!("{}.json", &option[2..4]));
         std::fs::write(&file, serde_json::to_vec_pretty(&t).unwrap()).unwrap();
         let args = pack_with_table(file.to_str().unwrap());
