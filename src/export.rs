@@ -3,7 +3,7 @@
 //!
 //! One writer module per format lives in [`crate::io`]; this module picks one
 //! ([`Format`]), checks the outputs before a long run ([`check_output`]) and writes them
-//! atomically ([`write`], [`write_particles`]).
+//! atomically ([`write()`], [`write_particles`]).
 //!
 //! | format | extension | module | spec |
 //! |---|---|---|---|
@@ -354,7 +354,7 @@ fn wants_gzip(path: &Path, opts: &ExportOptions) -> bool {
             .ends_with(".raw.gz")
 }
 
-/// Check, before a long run, that every file [`write`] would create for `path` can be
+/// Check, before a long run, that every file [`write()`] would create for `path` can be
 /// written: its folder exists and accepts a new file, it is not a folder, and (unless
 /// `overwrite`) it does not exist yet. Returns the files that will be written.
 ///

@@ -3,8 +3,8 @@
 //!
 //! [`plan`] turns the mix into voxel targets and particle counts per class (exact
 //! bookkeeping, see [`crate::psd::plan_counts`]); [`run`] places them by RSA;
-//! [`write_outputs`] writes `<name>.img`, `<name>.pimg`, `<name>.particles.csv` and
-//! `<name>.json` atomically.
+//! [`write_images`] writes `<name>.img`, `<name>.pimg` and `<name>.particles.csv`, and
+//! [`write_summary`] `<name>.json`, each atomically.
 
 use crate::error::{Error, Result};
 use crate::grain::{Digitisation, GrainLibrary};

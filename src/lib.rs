@@ -3,17 +3,32 @@
 //! Initial 3D microstructures of fresh cement paste on a voxel lattice, ready for
 //! NIST's VCCTL/CEMHYD3D hydration codes, THAMES and lattice-Boltzmann solvers.
 //!
+//! Modules:
+//!
 //! - [`lattice`]: the box, its resolution and boundaries;
 //! - [`grain`]: digitised spheres and their precomputed tables;
 //! - [`psd`]: size distributions and voxel size classes;
 //! - [`mix`]: solid phases, densities and w/c conversion;
+//! - [`phase`]: phase ids (VCCTL 7.0 and CEMHYD3D 3.0 numbering), names and densities;
+//! - [`particle`]: a placed particle, as recorded in the particle list;
+//! - [`image`]: in-memory phase and particle-id images;
+//! - [`rng`]: the one portable seeded generator (xoshiro256++ seeded by SplitMix64);
 //! - [`place`]: random sequential addition (RSA);
 //! - [`pack`]: the paper's discrete packing engine (RSA cloud, pseudo-contact mechanics);
+//! - [`calibrate`]: calibration tables, packing fraction against the friction
+//!   coefficient, and the lookup of `cof` from a target;
+//! - [`packed`]: microstructures cut from a packed bed (`generate --method pack|auto`);
 //! - [`generate`]: the whole job, PSD in, images out;
+//! - [`summary`]: the run summary `<name>.json`;
 //! - [`clinker`]: clinker phases from measured correlation functions;
-//! - [`analysis`]: two-point correlation (FFT) and surface-area fractions;
+//! - [`analysis`]: analyses of any image: porosity profiles, REV, coordination,
+//!   two-point correlation (FFT) and surface-area fractions;
 //! - [`render`]: PNG slices and SVG plots;
-//! - [`io`]: one module per file format (specs in `formats/`).
+//! - [`export`]: exports for viewers and lattice-Boltzmann codes (format choice, the
+//!   solid/pore mask, slab streaming);
+//! - [`io`]: one module per file format (specs in `formats/`);
+//! - [`progress`]: progress reporting from the library to whoever drives it;
+//! - [`error`]: the one error type of the library.
 //!
 //! The library never prints and never exits; progress goes through callbacks.
 #![warn(missing_docs)]

@@ -60,7 +60,7 @@ pub fn write<W: Write>(w: &mut W, particles: &[Particle]) -> Result<()> {
     Ok(())
 }
 
-/// Read a list written by [`write`].
+/// Read a list written by [`write()`].
 ///
 /// ```
 /// let text = "id,phase,x,y,z,diameter_voxels,voxels\n2,1,1.0,2.5,3.0,4,56\n";
