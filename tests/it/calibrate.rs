@@ -4,6 +4,7 @@ use crate::common::{cempack, scratch, stderr};
 use cempack::calibrate::CalibrationTable;
 
 #[test]
+#[ignore = "slow: cempack calibrate, three 40x40x600 beds of 350 grains, run by .ci/run with --ignored"]
 fn calibration_table_is_monotone_and_looks_up_cof() {
     let out = scratch("calibrate");
     let o = cempack(&[

@@ -336,6 +336,7 @@ fn cli_distribute_bad_pfc_names_file_and_field_and_writes_nothing() {
 }
 
 #[test]
+#[ignore = "slow: the acceptance box, 100^3 of cement140 spheres, run by .ci/run with --ignored"]
 fn distribute_full_size_cement140_at_wc_040() {
     // The acceptance box: 100^3 at w/c 0.40, cement140 PSD spheres (up to 40 um).
     let (mut img, pimg) = sphere_paste(100, solid_040(), &cement140_classes(40), 1);

@@ -80,6 +80,7 @@ fn bulk(mode: Mode, cof: f64, seed: u64) -> f64 {
 }
 
 #[test]
+#[ignore = "slow: an RSA, a gravity and a contact bed of 350 to 2000 grains, run by .ci/run with --ignored"]
 fn rsa_below_gravity_below_contact() {
     let rsa = bulk(Mode::Rsa, 0.0, 1);
     let gravity = bulk(Mode::Gravity, 0.0, 1);
@@ -92,6 +93,7 @@ fn rsa_below_gravity_below_contact() {
 }
 
 #[test]
+#[ignore = "slow: three contact-mode beds of 350 grains in 40x40x600, run by .ci/run with --ignored"]
 fn phi_falls_as_cof_rises() {
     let phis: Vec<f64> = [0.0, 0.7, 2.0]
         .iter()
@@ -153,6 +155,7 @@ fn free_fall_skip_is_exact() {
 /// grains, iterations, moves and stop; interrupted in the fall (free-fall certificates
 /// in flight) and once settled enough for the stop rule's windows to matter.
 #[test]
+#[ignore = "slow: two beds run whole and restored twice from checkpoints, run by .ci/run with --ignored"]
 fn run_restored_from_checkpoints_gives_the_uninterrupted_bed() {
     let mut reasons = Vec::new();
     for (dims, rule, classes, cof, stops) in [
@@ -286,6 +289,7 @@ fn restore_refuses_a_checkpoint_of_another_run_or_a_damaged_one() {
 /// `cempack pack --checkpoint`: a run killed in the middle and started again with the
 /// same command goes on from its checkpoint and writes the bed of an uninterrupted run.
 #[test]
+#[ignore = "slow: cempack pack of 400 grains whole, killed and resumed, run by .ci/run with --ignored"]
 fn pack_killed_and_started_again_goes_on_from_its_checkpoint() {
     let dir = scratch("pack_checkpoint_kill");
     let ck = dir.join("bed.ckpt.json");
@@ -400,6 +404,7 @@ fn run_with_threads(
 /// The slab schedule gives the sequential bed for any thread count (mono and
 /// polydisperse, with friction, through the fall and the settling).
 #[test]
+#[ignore = "slow: two 40x40x300 beds on 1, 2, 3 workers and the rayon pool, run by .ci/run with --ignored"]
 fn bed_is_thread_count_independent() {
     for (rule, classes, cof) in [
         (Digitisation::Paper, vec![(3, 300)], 0.3),
@@ -618,6 +623,7 @@ fn pack_cli_writes_outputs_and_is_thread_independent() {
 }
 
 #[test]
+#[ignore = "slow: cempack pack of 400 grains in 30x30x400 to both stop rules, run by .ci/run with --ignored"]
 fn pack_cli_stop_on_is_recorded_and_used() {
     let mut iterations = Vec::new();
     for stop_on in ["bulk", "deep"] {

@@ -47,11 +47,12 @@ fn builtin_mono_table_reaches_three_targets() {
     for (k, target) in [0.45, 0.52, 0.58].into_iter().enumerate() {
         let out = scratch(&format!("pm-mono-{k}"));
         let t = target.to_string();
+        // 40^3, the bed above and below the cut two diameters deep as at any size.
         let mut args = vec![
             "--method",
             "pack",
             "--size",
-            "80",
+            "40",
             "--solid-fraction",
             &t,
             "--calibration-cache",
@@ -77,7 +78,7 @@ fn builtin_mono_table_reaches_three_targets() {
         let margin = p["margin_voxels"].as_u64().unwrap();
         let cut = p["cut_z"].as_array().unwrap();
         let (z0, z1) = (cut[0].as_u64().unwrap(), cut[1].as_u64().unwrap());
-        assert_eq!(z1 - z0, 80);
+        assert_eq!(z1 - z0, 40);
         assert!(z0 >= margin && z1 + margin <= p["bed_top"].as_u64().unwrap());
         assert!(margin >= 36, "two diameters at least: {margin}");
         // Every round is recorded and the delivered one is the nearest.
@@ -166,6 +167,7 @@ fn auto_uses_rsa_below_the_range_and_refuses_above_it() {
 }
 
 #[test]
+#[ignore = "slow: calibrates a table on the fly (every cof of the calibration) before packing, run by .ci/run with --ignored"]
 fn a_psd_without_a_table_is_calibrated_once_and_cached() {
     let cache = scratch("pm-fly-cache");
     let grains = [
@@ -220,14 +222,14 @@ fn a_psd_without_a_table_is_calibrated_once_and_cached() {
     }
 }
 
-/// `generate` options packing mono-sized r = 9 grains to solid fraction 0.5 in 80^3
+/// `generate` options packing mono-sized r = 9 grains to solid fraction 0.5 in 40^3
 /// with the calibration table `file` (`file` is element 7).
 fn pack_with_table(file: &str) -> Vec<&str> {
     let mut args = vec![
         "--method",
         "pack",
         "--size",
-        "80",
+        "40",
         "--solid-fraction",
         "0.5",
         "--calibration",
@@ -351,6 +353,7 @@ fn pack_method_is_the_same_for_any_thread_count() {
 }
 
 #[test]
+#[ignore = "slow: reproduce-paper --scale tiny, every study, run by .ci/run with --ignored"]
 fn reproduce_paper_tiny_runs_every_study() {
     let out = scratch("reproduce-tiny");
     let o = cempack(&[
@@ -444,6 +447,7 @@ fn a_table_cached_by_an_earlier_version_is_still_found() {
 /// A reproduction killed with a run in progress goes on, with `--resume`, from that
 /// run's checkpoint (`runs/<key>.ckpt.json`) and gives the rows of an uninterrupted one.
 #[test]
+#[ignore = "slow: reproduce-paper --scale tiny fig8 three times (whole, killed, resumed) on one thread, run by .ci/run with --ignored"]
 fn reproduce_paper_resume_goes_on_from_the_checkpoint_of_a_run_in_progress() {
     let (whole, pieces) = (
         scratch("reproduce-ck-whole"),
@@ -729,6 +733,7 @@ fn the_default_is_auto_and_finds_each_builtin_cement_table() {
 }
 
 #[test]
+#[ignore = "slow: packs cement140/141/152 in 80^3 and 90^3 boxes, already the smallest that hold their coarsest grains, run by .ci/run with --ignored"]
 fn builtin_cement_tables_land_near_their_targets_in_a_smaller_box() {
     // One target per cement (three targets in all; three per table at 100^3 in
     // benches/pack_targets.sh and reports/pack-method.md).
