@@ -3,7 +3,7 @@
 //!
 //! One writer module per format lives in [`crate::io`]; this module picks one
 //! ([`Format`]), checks the outputs before a long run ([`check_output`]) and writes them
-//! atomically ([`write`], [`write_particles`]).
+//! atomically ([`write`], [`write_particles`]); [`Conversion`] is `cempack convert`.
 //!
 //! | format | extension | module | spec |
 //! |---|---|---|---|
@@ -29,6 +29,10 @@
 //! assert_eq!(written, vec![out]);
 //! # std::fs::remove_dir_all(&dir).unwrap();
 //! ```
+
+mod convert;
+
+pub use convert::{is_csv, Conversion};
 
 use crate::error::{Error, Result};
 use crate::image::{ParticleImage, PhaseImage};

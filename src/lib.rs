@@ -38,6 +38,7 @@ pub mod progress;
 pub mod psd;
 pub mod render;
 pub mod rng;
+pub mod study;
 pub mod summary;
 
 pub use error::{Error, Result};

@@ -6,11 +6,15 @@
 //! - [`fft`]: a 3D FFT over the periodic box (rustfft, scalar planner);
 //! - [`correlation`]: two-point correlation S(r) of any set of phases, radially
 //!   averaged, and the solid fraction along an axis;
-//! - [`surface`]: voxel faces shared with pore, per phase, and surface-area fractions.
+//! - [`surface`]: voxel faces shared with pore, per phase, and surface-area fractions;
+//! - [`report`]: what an image holds, with the optional analyses (`cempack analyze`);
+//! - [`estimate`]: memory and time of a command on an image, from its header.
 
 pub mod coordination;
 pub mod correlation;
+pub mod estimate;
 pub mod fft;
 pub mod profile;
+pub mod report;
 pub mod rev;
 pub mod surface;

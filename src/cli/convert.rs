@@ -1,10 +1,11 @@
 //! `cempack convert IN OUT`: export an image (or a particle list) for viewers and
-//! lattice-Boltzmann codes.
+//! lattice-Boltzmann codes ([`cempack::export::Conversion`]).
 use anyhow::Context;
-use cempack::export::{self, ExportOptions, Format, SolidPhases, VoxelValues};
-use cempack::io::vcctl::{self, VoxelOrder};
+use cempack::analysis::estimate::ImageEstimate;
+use cempack::export::{is_csv, Conversion, ExportOptions, Format, VoxelValues};
+use cempack::io::vcctl::VoxelOrder;
 use clap::Args;
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// Options of `cempack convert`.
 #[derive(Debug, Args)]
@@ -60,89 +61,40 @@ pub struct ConvertArgs {
     pub dry_run: bool,
 }
 
-fn is_csv(p: &Path) -> bool {
-    p.extension()
-        .is_some_and(|e| e.to_string_lossy().eq_ignore_ascii_case("csv"))
-}
-
-fn read_particles(path: &Path) -> anyhow::Result<Vec<cempack::Particle>> {
-    let f = std::fs::File::open(path).map_err(|e| cempack::Error::io(path, e))?;
-    Ok(cempack::io::particles::read(std::io::BufReader::new(f)).map_err(|e| e.in_file(path))?)
-}
-
 pub fn run(a: ConvertArgs) -> anyhow::Result<()> {
     if a.dry_run && !is_csv(&a.input) {
-        // The text reader holds the file (~2-4 bytes per voxel) and the image; zlib
-        // streams slab by slab (reports/export-bench.md: ~55 ns per voxel at level 6).
-        let per_voxel = if a.pimg.is_some() { 12.0 } else { 4.0 };
-        return super::estimate::image_dry_run(&a.input, "convert", per_voxel, 80.0);
+        let estimate = ImageEstimate::convert(&a.input, a.pimg.is_some());
+        return super::estimate::image_dry_run(estimate);
     }
     let format = match &a.format {
         Some(f) => Format::parse(f)?,
         None => Format::from_extension(&a.output)?,
     };
-    let order =
-        match &a.order {
-            Some(o) => Some(VoxelOrder::parse(o).with_context(|| {
-                format!("invalid --order `{o}`: expected z-fastest or x-fastest")
-            })?),
-            None => None,
-        };
-    let values = match (&a.solid, a.mask) {
-        (Some(list), _) => VoxelValues::Solid(SolidPhases::parse(list)?),
-        (None, true) => VoxelValues::Solid(SolidPhases::default()),
-        (None, false) => VoxelValues::Phase,
-    };
-    let opts = ExportOptions {
+    let order = a.order.as_deref().map(|o| {
+        VoxelOrder::parse(o)
+            .with_context(|| format!("invalid --order `{o}`: expected z-fastest or x-fastest"))
+    });
+    let order = order.transpose()?;
+    let options = ExportOptions {
         compress: !a.no_compress,
         gzip: a.gzip,
         level: a.level,
-        values,
+        values: VoxelValues::from_flags(a.solid.as_deref(), a.mask)?,
         seed: a.seed,
     };
-    if let Some(r) = a.resolution {
-        if !(r.is_finite() && r > 0.0) {
-            anyhow::bail!("invalid --resolution {r}: must be a positive number of micrometres");
-        }
-    }
-    if a.pimg.is_some() && !matches!(format, Format::Vti | Format::LegacyVtk) {
-        anyhow::bail!("--pimg adds a particle-id array, which only .vti and .vtk outputs hold");
-    }
-    // Fail on a bad output path before reading anything.
-    export::check_output_with(format, &a.output, a.force, &opts)?;
-
-    if format == Format::Vtp {
-        let (particles, resolution) = if is_csv(&a.input) {
-            (read_particles(&a.input)?, a.resolution.unwrap_or(1.0))
-        } else {
-            let csv = a.particles.as_ref().context(
-                "a .vtp output holds the particle list: give IN as the .particles.csv, or --particles CSV with an .img IN",
-            )?;
-            let (h, _) = vcctl::read_img_file(&a.input, order)?;
-            (
-                read_particles(csv)?,
-                a.resolution.unwrap_or(h.resolution_um),
-            )
-        };
-        export::write_particles(&a.output, &particles, resolution, &opts)?;
-        return Ok(());
-    }
-    if is_csv(&a.input) {
-        anyhow::bail!(
-            "{}: a particle list converts only to .vtp; give a phase image (.img) for {}",
-            a.input.display(),
-            a.output.display()
-        );
-    }
-    let (_, img) = vcctl::read_img_file(&a.input, order)?;
-    let pimg = match &a.pimg {
-        Some(p) => {
-            let (_, pi) = vcctl::read_pimg_file(p, order)?;
-            vcctl::check_pair(p, &img.lattice, &pi.lattice)?;
-            Some(pi)
-        }
-        None => None,
+    let c = Conversion {
+        input: a.input,
+        output: a.output,
+        format,
+        pimg: a.pimg,
+        particles: a.particles,
+        order,
+        resolution: a.resolution,
+        force: a.force,
+        options,
     };
-    export::write(format, &a.output, &img, pimg.as_ref(), &opts)?;
-    Ok(())
+    if let Some(message) = c.conflict() {
+        anyhow::bail!("{message}");
+    }
+    Ok(c.run()?)
 }

@@ -61,6 +61,7 @@
 //! voxel differently.
 
 mod field;
+mod files;
 mod swap;
 
 use crate::analysis::correlation::{
@@ -76,6 +77,8 @@ use crate::phase::{self, PhaseId, C2S, C3A, C3S, C4AF, K2SO4, NA2SO4};
 use crate::progress::Progress;
 use serde::Serialize;
 use std::path::Path;
+
+pub use files::{default_output, distribute_file, write_outputs};
 
 /// Tolerance on each split's surface-area fraction (measured side's share of its
 /// parent's pore faces).

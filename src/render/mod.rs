@@ -3,9 +3,11 @@
 //! - [`colours`]: the fixed phase colour table (`formats/colours.md`);
 //! - [`slice`]: xy / xz / yz slices as RGB rasters and PNG files (`png` crate);
 //! - [`svg`]: line plots written as plain SVG text (no fonts needed to write them):
-//!   requested vs achieved PSD, solid fraction along an axis, target vs measured S(r).
+//!   requested vs achieved PSD, solid fraction along an axis, target vs measured S(r);
+//! - [`Pictures`]: the pictures of an image file (`cempack render`).
 
 pub mod colours;
+mod files;
 mod font;
 pub mod slice;
 pub mod svg;
@@ -13,6 +15,8 @@ pub mod svg;
 use crate::error::Result;
 use crate::image::PhaseImage;
 use std::path::{Path, PathBuf};
+
+pub use files::{achieved_psd, Pictures};
 
 /// Write `<dir>/<stem>-<plane>-<k>.png` for each slice (the three centre slices when
 /// `slices` is empty) and `<dir>/<stem>-profile-z.svg` (solid fraction along z), all

@@ -1,0 +1,7 @@
+//! Studies: sets of independent, seeded runs whose results make one report.
+//!
+//! - [`reproduce`]: reduced (or full-size) versions of the paper's studies, one
+//!   Markdown table beside the paper's values and the same rows as JSON
+//!   (`cempack reproduce-paper`, `formats/reproduce-paper.md`).
+
+pub mod reproduce;
