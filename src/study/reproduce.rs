@@ -379,8 +379,6 @@ fn plan(s: &Sizes, seed: u64, studies: &[Study]) -> Result<Vec<RunSpec>> {
     Ok(runs)
 }
 
-/// The runs whose case contains one of `cases` (all of them when `cases` is empty); an
-
 /// How a run's stop column spells the iteration cap.
 const CAPPED: &str = "IterationCap";
 
