@@ -3,8 +3,9 @@
 //! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--classes SIZE:COUNT,...] [--threads T] [--no-skip] [--trace K] [--trace-deep K [--slab V]] [--no-settle] [--max N]`
 //!
 //! Prints one line per K iterations (moving, free fall, phi) with `--trace K`, then a
-//! summary line with the wall seconds of the RSA start and of the run. The heap is in
-//! transparent huge pages, as in the `cempack` binary (`CEMPACK_HUGE_PAGES=0`: not).
+//! summary line with the wall seconds of the RSA start and of the run. The engine's
+//! large tables are in transparent huge pages, as in the `cempack` binary
+//! (`CEMPACK_HUGE_PAGES=0`: not).
 //!
 //! `--trace-deep K` prints every K iterations a line `deep it N bulk .. deep .. lower ..
 //! upper .. top .. h .. slabs ..`: the bulk and deep phi of [`Measures`], the solid
@@ -19,13 +20,7 @@ use cempack::grain::Digitisation;
 use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
 use std::time::Instant;
 
-// The heap in transparent huge pages, as the `cempack` binary has it (the same file);
-// `CEMPACK_HUGE_PAGES=0` runs without them.
-#[path = "../src/cli/huge_pages.rs"]
-mod huge_pages;
-
 fn main() {
-    huge_pages::reexec();
     let args: Vec<String> = std::env::args().collect();
     let get = |k: &str| {
         args.iter()
@@ -157,10 +152,7 @@ fn main() {
         bed.run(&cempack::progress::Silent);
     }
     let run = t1.elapsed().as_secs_f64();
-    eprintln!(
-        "diag [horizon tries, wall, falling-near, active-near, ok, sum h; slab iterations, particles near a slab edge, checks of another slab's particle, particles put off]: {:?}",
-        bed.diag
-    );
+    eprintln!("{:?}", bed.diag);
     let r = bed.finish();
     let m = &r.measures;
     println!(

@@ -17,6 +17,7 @@
 //!
 //! The library never prints and never exits; progress goes through callbacks.
 #![warn(missing_docs)]
+#![deny(unsafe_code)]
 
 pub mod analysis;
 pub mod calibrate;

@@ -51,9 +51,11 @@ mod grid;
 pub mod measure;
 mod random;
 mod shape;
+#[allow(unsafe_code)]
+mod sys;
 
 pub use checkpoint::Checkpoint;
-pub use engine::{Bed, StepStats};
+pub use engine::{Bed, Diag, StepStats};
 pub use measure::{Measures, Window};
 
 use crate::error::{Error, Result};
@@ -188,9 +190,9 @@ pub struct PackParams {
     pub rsa_tries: u64,
     /// Phase id of the grains in the images and particle list.
     pub phase: PhaseId,
-    /// Worker threads of the engine: 1 (the default) = sequential, 0 = one per thread
-    /// of rayon's global pool (all cores, or `RAYON_NUM_THREADS`), k = k workers, one
-    /// x-slab of the box each. The bed is identical for every value
+    /// Worker threads of the engine: 1 (the default) = sequential, 0 = one per core
+    /// (`std::thread::available_parallelism`), k = k workers, one x-slab of the box
+    /// each (the calling thread and k - 1 threads that the bed owns). The bed is identical for every value
     /// (`formats/engine.md`, "Slab schedule"). Not part of the recorded parameters.
     #[serde(skip)]
     pub threads: usize,
