@@ -6,8 +6,6 @@ mod cli;
 use clap::Parser;
 
 fn main() {
-    // Before anything else: huge pages for the heap (see the module).
-    cli::huge_pages::reexec();
     let args = cli::Cli::parse();
     if let Err(e) = cli::run(args) {
         eprintln!("error: {e:#}");

@@ -10,7 +10,6 @@ mod convert;
 mod distribute;
 mod estimate;
 mod generate;
-pub mod huge_pages;
 mod pack;
 pub mod progress;
 pub mod psd_args;

@@ -7,6 +7,7 @@
 //! memory grows with what the bed does, not with the square of the largest grain.
 
 use super::shape::{compute_pair, PairEntry, Shape};
+use super::sys::{advise_huge_pages, huge_vec};
 use rustc_hash::FxHashMap;
 
 /// Dense tables are used for pairs whose offset box has at most this many cells.
@@ -76,9 +77,10 @@ impl OffsetMap {
     fn insert(&mut self, key: u32, e: PairEntry) {
         debug_assert!(key != Self::EMPTY && self.get(key).is_none());
         if 4 * (self.len + 1) > 3 * self.slots.len() {
+            // (The large maps in huge pages: their look-ups miss the cache and the TLB.)
             let old = std::mem::replace(
                 &mut self.slots,
-                vec![(Self::EMPTY, PairEntry::default()); 2 << self.bits],
+                huge_vec(2 << self.bits, (Self::EMPTY, PairEntry::default())),
             );
             self.bits += 1;
             self.len = 0;
@@ -263,7 +265,10 @@ impl PairCache {
         let cells = dims.iter().map(|&v| v as usize).product::<usize>();
         let store = if cells <= DENSE_MAX && self.dense_used + cells <= DENSE_BUDGET {
             self.dense_used += cells;
-            Store::Dense(vec![0u32; cells])
+            // Zeroed pages not touched yet: advised before the first entry goes in.
+            let v = vec![0u32; cells];
+            advise_huge_pages(&v);
+            Store::Dense(v)
         } else {
             Store::Sparse(OffsetMap::new())
         };

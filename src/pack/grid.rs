@@ -141,7 +141,8 @@ impl Grid {
                     .map(|v| ((v / side) * stride[k]) as u32)
                     .collect::<Vec<u32>>()
             });
-            let cells = vec![[Vec::new(), Vec::new()]; ncells];
+            // (Read at random by every query: in huge pages where it is large.)
+            let cells = super::sys::huge_vec(ncells, [Vec::new(), Vec::new()]);
             let words = ncells.div_ceil(64);
             levels.push(Level {
                 emax,

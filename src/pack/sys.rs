@@ -1,5 +1,6 @@
-//! The engine's only code that the compiler cannot check: a prefetch hint. Each call
-//! says why it is sound; the rest of the crate denies `unsafe` code.
+//! The engine's only code that the compiler cannot check: a prefetch hint and, on
+//! Linux, `madvise`. Each call says why it is sound; the rest of the crate denies
+//! `unsafe` code.
 
 /// Ask the memory system for the first `max_lines` cache lines of `items` (a hint:
 /// no effect on results).
@@ -21,4 +22,53 @@ pub(crate) fn prefetch<T>(items: &[T], max_lines: usize) {
     }
     #[cfg(not(target_arch = "x86_64"))]
     let _ = (items, max_lines);
+}
+
+/// A transparent huge page: 2 MiB, which backs only a 2 MiB-aligned range that lies
+/// wholly inside the advised range (smaller tables are left alone).
+const HUGE_MIN: usize = 2 << 20;
+
+/// Ask the kernel to back `table`'s memory with transparent huge pages (Linux:
+/// `madvise(MADV_HUGEPAGE)` on the whole pages inside it), where the table is large
+/// enough to hold a whole huge page. Call it right after the allocation, before the
+/// table is filled: the pages then fault in huge. A hint: where memory sits, never what
+/// it holds; ignored where the kernel has no transparent huge pages, and not given
+/// with `CEMPACK_HUGE_PAGES=0` in the environment (for measurements).
+pub(crate) fn advise_huge_pages<T>(table: &[T]) {
+    let bytes = std::mem::size_of_val(table);
+    if bytes < HUGE_MIN || !huge_pages_wanted() {
+        return;
+    }
+    #[cfg(target_os = "linux")]
+    {
+        const PAGE: usize = 4096;
+        let start = (table.as_ptr() as usize).next_multiple_of(PAGE);
+        let end = (table.as_ptr() as usize + bytes) / PAGE * PAGE;
+        if end > start {
+            // SAFETY: `madvise` with `MADV_HUGEPAGE` changes no memory and no mapping's
+            // contents or permissions: it marks the range for the kernel's choice of
+            // page size (it may split the mapping's kernel record, which is invisible
+            // to the program). The range is page-aligned as `madvise` requires and lies
+            // inside `table`'s live allocation (rounded inwards), so no memory outside
+            // it is touched even in that sense; any error (no THP in the kernel: EINVAL)
+            // leaves everything as it was, and the result is ignored.
+            let _ = unsafe {
+                libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE)
+            };
+        }
+    }
+}
+
+/// False when `CEMPACK_HUGE_PAGES=0` is set (read once).
+fn huge_pages_wanted() -> bool {
+    static WANTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *WANTED.get_or_init(|| std::env::var_os("CEMPACK_HUGE_PAGES").map_or(true, |v| v != "0"))
+}
+
+/// `vec![value; n]`, its memory advised ([`advise_huge_pages`]) before it is filled.
+pub(crate) fn huge_vec<T: Clone>(n: usize, value: T) -> Vec<T> {
+    let mut v = Vec::with_capacity(n);
+    advise_huge_pages(v.spare_capacity_mut());
+    v.resize(n, value);
+    v
 }
