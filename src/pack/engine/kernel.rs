@@ -3,7 +3,7 @@
 //! (Eq. 5-6), friction (Eq. 7) and the move (Eq. 8).
 
 use super::neighbours::{listed_offset, Nb};
-use super::{Bed, INTERACT_GAP};
+use super::Bed;
 use crate::grain::MOVES;
 use crate::pack::random::{SLOT_TIE, SLOT_VIBRATION};
 use crate::pack::shape::{shift_bit, PairEntry, Shape, FACE_BITS, REST_BIT};
@@ -367,7 +367,7 @@ impl Bed {
         let cache = &mut self.cache;
         let ext = cache.shapes[s].ext;
         let (mut b2, mut a2) = (0u32, [0u64; 6]);
-        self.grid.query(&self.pos, p, ext, INTERACT_GAP, |r, d| {
+        self.grid.query(&self.pos, p, ext, super::INTERACT_GAP, |r, d| {
             if r.id == id && d == [0, 0, 0] {
                 return;
             }
