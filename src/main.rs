@@ -6,8 +6,6 @@ mod cli;
 use clap::CommandFactory;
 
 fn main() {
-    // Before anything else: huge pages for the heap (see the module).
-    cli::huge_pages::reexec();
     let matches = cli::Cli::command().get_matches();
     if let Err(e) = cli::run(&matches) {
         eprintln!("error: {e:#}");

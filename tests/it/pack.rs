@@ -464,9 +464,9 @@ fn periodic_wrap_in_x_and_y() {
     assert_eq!(c.contacts(), vec![(1, 1, 0), (1, 1, 0)]);
 }
 
-/// The binary starts itself again with glibc's huge-page tunable (`cli::huge_pages`):
-/// where memory sits must not change a bed, whether the tunable is added, turned off or
-/// joined to a user's own `GLIBC_TUNABLES`.
+/// The engine advises its large tables for transparent huge pages (`pack::sys`): where
+/// memory sits must not change a bed, whether the advice is given, turned off, or a
+/// user's own `GLIBC_TUNABLES` is set.
 #[test]
 fn huge_pages_do_not_change_the_bed() {
     let envs: [&[(&str, &str)]; 3] = [
@@ -509,12 +509,13 @@ fn huge_pages_do_not_change_the_bed() {
     assert_eq!(beds[0], beds[2], "with a GLIBC_TUNABLES of the user's");
 }
 
-/// The restart of `cli::huge_pages` happens: a running `cempack` has the tunable and
-/// the marker in its environment (read from `/proc`), which its parent did not give it.
-#[cfg(all(target_os = "linux", target_env = "gnu"))]
+/// The binary does not start itself again: a running `cempack pack` has the
+/// environment its parent gave it (read from `/proc`), with no `GLIBC_TUNABLES` added
+/// that would leak to the programs it starts.
+#[cfg(target_os = "linux")]
 #[test]
-fn the_binary_starts_itself_again_with_huge_pages() {
-    let dir = scratch("pack-huge-pages-exec");
+fn the_binary_does_not_start_itself_again() {
+    let dir = scratch("pack-no-reexec");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_cempack"))
         .args([
             "pack",
@@ -527,38 +528,42 @@ fn the_binary_starts_itself_again_with_huge_pages() {
         ])
         .args(["--no-image", "--quiet", "--out", dir.to_str().unwrap()])
         .env_remove("GLIBC_TUNABLES")
-        .env_remove("CEMPACK_HUGE_PAGES")
-        .env_remove("CEMPACK_HUGE_PAGES_STARTED")
+        .env("CEMPACK_TEST_MARKER", "1")
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::null())
         .spawn()
         .expect("start cempack");
     let environ = format!("/proc/{}/environ", child.id());
+    let exe = format!("/proc/{}/exe", child.id());
     let start = std::time::Instant::now();
-    let mut seen = None;
-    while start.elapsed() < std::time::Duration::from_secs(60) {
+    let mut seen = Vec::new();
+    // Watch the process for a while (a re-exec would replace its environment within
+    // milliseconds of the start).
+    while start.elapsed() < std::time::Duration::from_millis(1500) {
         if child.try_wait().unwrap().is_some() {
             break;
         }
         let vars: Vec<String> = std::fs::read(&environ)
             .unwrap_or_default()
             .split(|&b| b == 0)
+            .filter(|v| !v.is_empty())
             .map(|v| String::from_utf8_lossy(v).into_owned())
             .collect();
-        if vars.iter().any(|v| v == "CEMPACK_HUGE_PAGES_STARTED=1") {
-            seen = Some(vars);
-            break;
+        // (Between the fork and the exec the child is still the test binary.)
+        let is_cempack = std::fs::read_link(&exe)
+            .is_ok_and(|p| p.file_name().is_some_and(|n| n == "cempack"));
+        if is_cempack && !vars.is_empty() {
+            seen.push(vars);
         }
         std::thread::sleep(std::time::Duration::from_millis(20));
     }
     let _ = child.kill();
     let _ = child.wait();
-    let vars = seen.expect("the running cempack was not started again");
-    assert!(
-        vars.iter()
-            .any(|v| v == "GLIBC_TUNABLES=glibc.malloc.hugetlb=1"),
-        "{vars:?}"
-    );
+    assert!(seen.len() > 5, "the running cempack was not seen");
+    for vars in &seen {
+        assert!(vars.iter().any(|v| v == "CEMPACK_TEST_MARKER=1"), "{vars:?}");
+        assert!(!vars.iter().any(|v| v.starts_with("GLIBC_TUNABLES")), "{vars:?}");
+    }
 }
 
 #[test]
