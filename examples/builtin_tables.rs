@@ -27,7 +27,7 @@ fn job(name: &str) -> (Job, String) {
             )
         }
         cement => {
-            job.phases[0].psd = cempack::psd::builtin(cement).expect("built-in PSD");
+            job.phases[0].psd = cempack::io::psd_table::builtin(cement).expect("built-in PSD");
             job.phases[0].psd_label = cement.into();
             (job, format!("{cement} at 1 um/voxel, 100x100 bed"))
         }

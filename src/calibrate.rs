@@ -117,16 +117,7 @@ impl EngineSettings {
 /// the "bulk" is the RSA cloud itself, e.g. 0.067 for cement140 at cof 3 on 100x100).
 pub const MIN_BED_PACKING_FRACTION: f64 = 0.15;
 
-/// What a table was made with that decides whether it still holds: the engine's
-/// result revision ([`crate::pack::ENGINE_REVISION`]); the digitisation rule is checked
-/// beside it. A new cempack release whose engine gives the same beds keeps its tables.
-///
-/// ```
-/// assert_eq!(cempack::calibrate::engine_id(), format!("cempack-engine r{}", cempack::pack::ENGINE_REVISION));
-/// ```
-pub fn engine_id() -> String {
-    format!("cempack-engine r{}", crate::pack::ENGINE_REVISION)
-}
+pub use crate::pack::engine_id;
 
 /// One friction coefficient of a calibration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

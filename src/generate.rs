@@ -94,7 +94,7 @@ pub fn example_job(dims: [usize; 3], wc: f64) -> Job {
             phase: phase::C3S,
             fraction: 1.0,
             density: 3.15,
-            psd: crate::psd::builtin("cement140").expect("built-in PSD"),
+            psd: crate::io::psd_table::builtin("cement140").expect("built-in PSD"),
             psd_label: "cement140".into(),
         }],
         target: Target::Wc(wc),

@@ -45,7 +45,6 @@ use crate::phase::PhaseId;
 use crate::place::{self, ClassRequest, Placement};
 use crate::progress::Progress;
 use rand::seq::SliceRandom;
-use serde::{Deserialize, Serialize};
 
 /// Where `cof` comes from.
 #[derive(Debug, Clone)]
@@ -98,70 +97,7 @@ impl PackMethod {
     }
 }
 
-/// One engine run of the pack method.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PackRound {
-    /// Friction coefficient.
-    pub cof: f64,
-    /// Engine seed.
-    pub seed: u64,
-    /// Bulk packing fraction of the bed (the engine's window rule).
-    pub bed_packing_fraction_bulk: f64,
-    /// Mean coordination of the bed (the paper's Moore rule).
-    pub bed_coordination_mean: f64,
-    /// Packed voxels in the delivered box over its voxels.
-    pub packed_fraction: f64,
-    /// Solid fraction of the box with the fines.
-    pub solid_fraction: f64,
-    /// Engine iterations and why it stopped.
-    pub iterations: u64,
-    /// Stop reason (`settled` or `iteration-cap`).
-    pub stop_reason: String,
-    /// Seconds of the engine run.
-    pub seconds: f64,
-    /// Worker threads the engine ran on.
-    #[serde(default)]
-    pub threads: usize,
-}
-
-/// What the pack method did (the summary's `packing` key).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct PackReport {
-    /// `pack`, or for `--method auto` the choice and its reason.
-    pub method_reason: String,
-    /// The table used (built-in name, file or cache path), if any.
-    pub table: Option<String>,
-    /// The table's reachable solid fractions of the box (loosest, densest).
-    pub reachable_solid_fraction: Option<[f64; 2]>,
-    /// Smallest packed nominal diameter (voxels).
-    pub min_diameter: u32,
-    /// Packed voxels the box needs over its voxels.
-    pub packed_fraction_target: f64,
-    /// Solid fraction the box needs.
-    pub solid_fraction_target: f64,
-    /// `cof` read from the table (or given).
-    pub cof_predicted: f64,
-    /// `cof` of the delivered round.
-    pub cof_used: f64,
-    /// Tolerance on the solid fraction.
-    pub tolerance: f64,
-    /// Every run, in order.
-    pub rounds: Vec<PackRound>,
-    /// Index in `rounds` of the delivered one.
-    pub delivered_round: usize,
-    /// The bed's box (x, y as the delivered box).
-    pub bed_dims: [usize; 3],
-    /// Top of the delivered round's bed.
-    pub bed_top: usize,
-    /// Margin kept from the floor and the top, voxels.
-    pub margin_voxels: usize,
-    /// The z-range `[z0, z1)` of the bed that was cut.
-    pub cut_z: [usize; 2],
-    /// Always false: the box was cut from a walled bed.
-    pub z_periodic: bool,
-    /// Voxels of fines added by RSA.
-    pub fines_voxels: u64,
-}
+pub use crate::summary::{PackReport, PackRound};
 
 /// The packed part of a job: the bed to build and the fines to add.
 #[derive(Debug, Clone)]
@@ -769,7 +705,8 @@ pub fn calibrate_for(
 }
 
 /// The file name of the cached table for `job`'s packed grains and `m`'s engine
-/// settings: `calibration-<16 hex digits of SHA-256>.json`.
+/// settings: `calibration-<16 hex digits of SHA-256>.json` of the grains key, the engine
+/// id, the [`crate::calibrate::EngineSettings`] as JSON, the bed size and the wall margin.
 ///
 /// ```
 /// use cempack::packed::*;
@@ -780,14 +717,10 @@ pub fn calibrate_for(
 pub fn cache_name(job: &Job, m: &PackMethod) -> Result<String> {
     use sha2::Digest;
     let key = grains_key_for(job, m.min_diameter)?;
-    let mut params = m.params.clone();
-    params.cof = 0.0;
-    params.seed = 0;
-    let mut value = serde_json::to_string(&params).unwrap_or_default();
-    if params.stop.measure == crate::pack::StopMeasure::Bulk {
-        // Tables cached before the stop rule had a choice of window keep their names.
-        value = value.replace(",\"measure\":\"bulk\"", "");
-    }
+    // The typed settings a table records and is checked against (not the seed, the cof
+    // or the thread count, which do not make another table).
+    let value = serde_json::to_string(&crate::calibrate::EngineSettings::of(&m.params))
+        .map_err(|e| crate::Error::invalid("calibration cache", e.to_string()))?;
     let text = format!(
         "{key}|{}|{}|{:?}|{}",
         crate::calibrate::engine_id(),
@@ -895,21 +828,19 @@ pub fn store_table(
 mod tests {
     use super::*;
 
-    /// The cache name of a bulk-rule method hashes the parameters as they were
-    /// serialised before `stop.measure` existed (so old caches are still found); a
-    /// deep-rule method gets another name.
+    /// The cache name follows the engine settings a table is checked against: another
+    /// stop window makes another name, another thread count or seed does not.
     #[test]
-    fn cache_name_keeps_pre_stop_measure_names() {
-        let json = serde_json::to_string(&crate::pack::PackParams::default()).unwrap();
-        assert!(json.contains(",\"measure\":\"bulk\"}"), "{json}");
+    fn cache_name_follows_the_engine_settings_only() {
         let job = crate::generate::example_job([60, 60, 60], 0.4);
         let bulk = PackMethod::new(CofSource::Fixed(0.0));
         let mut deep = PackMethod::new(CofSource::Fixed(0.0));
         deep.params.stop.measure = crate::pack::StopMeasure::Deep;
-        let (a, b) = (
-            cache_name(&job, &bulk).unwrap(),
-            cache_name(&job, &deep).unwrap(),
-        );
-        assert_ne!(a, b);
+        let mut threads = PackMethod::new(CofSource::Fixed(0.7));
+        threads.params.threads = 2;
+        threads.params.seed = 9;
+        let name = |m: &PackMethod| cache_name(&job, m).unwrap();
+        assert_ne!(name(&bulk), name(&deep));
+        assert_eq!(name(&bulk), name(&threads));
     }
 }

@@ -383,24 +383,6 @@ pub fn plan_counts(
 /// Names of the measured PSDs built into the binary (from `fixtures/`).
 pub const BUILTIN: &[&str] = &["cement140", "cement141", "cement152"];
 
-/// A built-in measured PSD by name (`cement140`, `cement141`, `cement152`): the NIST
-/// CCRL cements of the VCCTL database, embedded from `fixtures/`.
-///
-/// ```
-/// let p = cempack::psd::builtin("cement140").unwrap();
-/// assert!(p.points.len() > 40);
-/// assert!(cempack::psd::builtin("cement999").is_none());
-/// ```
-pub fn builtin(name: &str) -> Option<Psd> {
-    let text: &str = match name {
-        "cement140" => include_str!("../fixtures/cement140.psd"),
-        "cement141" => include_str!("../fixtures/cement141.psd"),
-        "cement152" => include_str!("../fixtures/cement152.psd"),
-        _ => return None,
-    };
-    crate::io::psd_table::read(text.as_bytes()).ok()
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -100,11 +100,76 @@ pub struct Summary {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub method_reason: Option<String>,
     /// With `--method pack`: the table, every engine round, the cut and the fines
-    /// ([`crate::packed::PackReport`], formats/summary-json.md).
+    /// ([`PackReport`], formats/summary-json.md).
     #[serde(default, skip_serializing_if = "Option::is_none")]
-    pub packing: Option<crate::packed::PackReport>,
+    pub packing: Option<PackReport>,
     /// Files written.
     pub outputs: Vec<String>,
     /// Wall-clock seconds of the run.
     pub wall_seconds: f64,
+}
+
+/// One engine run of the pack method.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PackRound {
+    /// Friction coefficient.
+    pub cof: f64,
+    /// Engine seed.
+    pub seed: u64,
+    /// Bulk packing fraction of the bed (the engine's window rule).
+    pub bed_packing_fraction_bulk: f64,
+    /// Mean coordination of the bed (the paper's Moore rule).
+    pub bed_coordination_mean: f64,
+    /// Packed voxels in the delivered box over its voxels.
+    pub packed_fraction: f64,
+    /// Solid fraction of the box with the fines.
+    pub solid_fraction: f64,
+    /// Engine iterations and why it stopped.
+    pub iterations: u64,
+    /// Stop reason (`settled` or `iteration-cap`).
+    pub stop_reason: String,
+    /// Seconds of the engine run.
+    pub seconds: f64,
+    /// Worker threads the engine ran on.
+    #[serde(default)]
+    pub threads: usize,
+}
+
+/// What the pack method did (the summary's `packing` key).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PackReport {
+    /// `pack`, or for `--method auto` the choice and its reason.
+    pub method_reason: String,
+    /// The table used (built-in name, file or cache path), if any.
+    pub table: Option<String>,
+    /// The table's reachable solid fractions of the box (loosest, densest).
+    pub reachable_solid_fraction: Option<[f64; 2]>,
+    /// Smallest packed nominal diameter (voxels).
+    pub min_diameter: u32,
+    /// Packed voxels the box needs over its voxels.
+    pub packed_fraction_target: f64,
+    /// Solid fraction the box needs.
+    pub solid_fraction_target: f64,
+    /// `cof` read from the table (or given).
+    pub cof_predicted: f64,
+    /// `cof` of the delivered round.
+    pub cof_used: f64,
+    /// Tolerance on the solid fraction.
+    pub tolerance: f64,
+    /// Every run, in order.
+    pub rounds: Vec<PackRound>,
+    /// Index in `rounds` of the delivered one.
+    pub delivered_round: usize,
+    /// The bed's box (x, y as the delivered box).
+    pub bed_dims: [usize; 3],
+    /// Top of the delivered round's bed.
+    pub bed_top: usize,
+    /// Margin kept from the floor and the top, voxels.
+    pub margin_voxels: usize,
+    /// The z-range `[z0, z1)` of the bed that was cut.
+    pub cut_z: [usize; 2],
+    /// Always false: the box was cut from a walled bed.
+    pub z_periodic: bool,
+    /// Voxels of fines added by RSA.
+    pub fines_voxels: u64,
 }

@@ -308,3 +308,21 @@ pub fn read_file(path: &Path) -> Result<Psd> {
         e => e.in_file(path),
     })
 }
+
+/// A built-in measured PSD by name (`cement140`, `cement141`, `cement152`): the NIST
+/// CCRL cements of the VCCTL database, embedded from `fixtures/`.
+///
+/// ```
+/// let p = cempack::io::psd_table::builtin("cement140").unwrap();
+/// assert!(p.points.len() > 40);
+/// assert!(cempack::io::psd_table::builtin("cement999").is_none());
+/// ```
+pub fn builtin(name: &str) -> Option<Psd> {
+    let text: &str = match name {
+        "cement140" => include_str!("../../fixtures/cement140.psd"),
+        "cement141" => include_str!("../../fixtures/cement141.psd"),
+        "cement152" => include_str!("../../fixtures/cement152.psd"),
+        _ => return None,
+    };
+    read(text.as_bytes()).ok()
+}

@@ -444,3 +444,14 @@ pub fn run(params: &PackParams, spec: &BedSpec, progress: &dyn Progress) -> Resu
     bed.run(progress);
     Ok(bed.finish())
 }
+
+/// What a table was made with that decides whether it still holds: the engine's
+/// result revision ([`ENGINE_REVISION`]); the digitisation rule is checked
+/// beside it. A new cempack release whose engine gives the same beds keeps its tables.
+///
+/// ```
+/// assert_eq!(cempack::pack::engine_id(), format!("cempack-engine r{}", cempack::pack::ENGINE_REVISION));
+/// ```
+pub fn engine_id() -> String {
+    format!("cempack-engine r{}", ENGINE_REVISION)
+}

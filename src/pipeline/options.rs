@@ -75,7 +75,7 @@ impl PsdOptions {
         let model = match self.psd_model {
             None => {
                 let name = self.psd.as_deref().unwrap_or(DEFAULT_PSD);
-                if let Some(p) = crate::psd::builtin(name) {
+                if let Some(p) = crate::io::psd_table::builtin(name) {
                     return Ok(p);
                 }
                 let mut path = PathBuf::from(name);

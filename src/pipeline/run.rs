@@ -211,8 +211,14 @@ fn clinker_of(o: &GenerateOptions) -> Result<Option<ClinkerData>> {
     }
 }
 
-/// The pack method of the options: the engine on the options' thread budget.
-fn pack_method(o: &GenerateOptions) -> PackMethod {
+/// The pack method of the options (its `cof` is chosen later, from the table): the
+/// engine on the options' thread budget.
+///
+/// ```
+/// let o = cempack::pipeline::GenerateOptions { threads: 2, ..Default::default() };
+/// assert_eq!(cempack::pipeline::pack_method(&o).params.threads, 2);
+/// ```
+pub fn pack_method(o: &GenerateOptions) -> PackMethod {
     let mut m = PackMethod::new(CofSource::Fixed(0.0));
     m.min_diameter = o.pack_min_diameter;
     m.tolerance = o.tolerance;

@@ -7,6 +7,7 @@ mod clinker;
 mod common;
 mod export;
 mod generate;
+mod layout;
 mod pack;
 mod pack_method;
 mod psd;

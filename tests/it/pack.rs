@@ -550,8 +550,8 @@ fn the_binary_does_not_start_itself_again() {
             .map(|v| String::from_utf8_lossy(v).into_owned())
             .collect();
         // (Between the fork and the exec the child is still the test binary.)
-        let is_cempack = std::fs::read_link(&exe)
-            .is_ok_and(|p| p.file_name().is_some_and(|n| n == "cempack"));
+        let is_cempack =
+            std::fs::read_link(&exe).is_ok_and(|p| p.file_name().is_some_and(|n| n == "cempack"));
         if is_cempack && !vars.is_empty() {
             seen.push(vars);
         }
@@ -561,8 +561,14 @@ fn the_binary_does_not_start_itself_again() {
     let _ = child.wait();
     assert!(seen.len() > 5, "the running cempack was not seen");
     for vars in &seen {
-        assert!(vars.iter().any(|v| v == "CEMPACK_TEST_MARKER=1"), "{vars:?}");
-        assert!(!vars.iter().any(|v| v.starts_with("GLIBC_TUNABLES")), "{vars:?}");
+        assert!(
+            vars.iter().any(|v| v == "CEMPACK_TEST_MARKER=1"),
+            "{vars:?}"
+        );
+        assert!(
+            !vars.iter().any(|v| v.starts_with("GLIBC_TUNABLES")),
+            "{vars:?}"
+        );
     }
 }
 

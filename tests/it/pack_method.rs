@@ -402,49 +402,69 @@ fn reproduce_paper_tiny_runs_every_study() {
     );
 }
 
-/// A table cached by an earlier cempack (before the stop rule had a choice of window,
-/// fixtures/calibration-cache/) is still found under its name: the cache name of the
-/// default engine settings did not change.
+/// A table in the cache is found under the name the library gives the job
+/// (`packed::cache_name`), whatever the thread count; a schema-1 table
+/// (fixtures/calibration-cache/, written before the tables held typed settings) is read
+/// from there.
 #[test]
-fn a_table_cached_by_an_earlier_version_is_still_found() {
+fn a_cached_table_is_found_under_its_name_and_a_schema_1_one_is_read() {
     let cache = scratch("old-cache");
-    let name = "calibration-1cf7740406c5339f.json";
-    std::fs::copy(
-        fixture(&format!("calibration-cache/{name}")),
-        cache.join(name),
-    )
-    .unwrap();
-    let o = cempack(&[
-        "generate",
-        "--psd-model",
-        "lognormal",
-        "--median-um",
-        "6",
-        "--sigma",
-        "0.3",
-        "--max-diameter-um",
-        "24",
-        "--size",
-        "40",
-        "--wc",
-        "0.35",
-        "--method",
-        "auto",
-        "--calibration-cache",
-        cache.to_str().unwrap(),
-        "--out",
-        cache.to_str().unwrap(),
-        "--dry-run",
-    ]);
-    assert!(o.status.success(), "{}", stderr(&o));
-    let text = String::from_utf8_lossy(&o.stdout);
-    assert!(
-        text.contains(&format!(
-            "calibration table cached {}",
-            cache.join(name).display()
-        )),
-        "{text}"
-    );
+    let toml = r#"
+psd-model = "lognormal"
+median-um = 6
+sigma = 0.3
+max-diameter-um = 24
+size = 40
+wc = 0.35
+method = "auto"
+threads = 2
+"#;
+    let o: cempack::pipeline::GenerateOptions =
+        cempack::pipeline::config::from_toml(toml, Path::new("job.toml")).unwrap();
+    let job = cempack::pipeline::job_of(&o, None).unwrap();
+    let name = cempack::packed::cache_name(&job, &cempack::pipeline::pack_method(&o)).unwrap();
+    let old = std::fs::read_dir(fixture("calibration-cache"))
+        .unwrap()
+        .next()
+        .unwrap()
+        .unwrap()
+        .path();
+    std::fs::copy(old, cache.join(&name)).unwrap();
+    for threads in ["1", "2"] {
+        let o = cempack(&[
+            "generate",
+            "--psd-model",
+            "lognormal",
+            "--median-um",
+            "6",
+            "--sigma",
+            "0.3",
+            "--max-diameter-um",
+            "24",
+            "--size",
+            "40",
+            "--wc",
+            "0.35",
+            "--method",
+            "auto",
+            "--threads",
+            threads,
+            "--calibration-cache",
+            cache.to_str().unwrap(),
+            "--out",
+            cache.to_str().unwrap(),
+            "--dry-run",
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let text = String::from_utf8_lossy(&o.stdout);
+        assert!(
+            text.contains(&format!(
+                "calibration table cached {}",
+                cache.join(&name).display()
+            )),
+            "{threads} threads: {text}"
+        );
+    }
 }
 
 /// A reproduction killed with a run in progress goes on, with `--resume`, from that

@@ -10,7 +10,7 @@ use rand::Rng as _;
 /// The cement140 PSD as genmic classes (diameter in voxels at 1 um, volume share),
 /// largest first, classes above `max_d` merged into `max_d`; diameter 1 = fines.
 pub fn cement140_classes(max_d: u32) -> Vec<(u32, f64)> {
-    let psd = cempack::psd::builtin("cement140").unwrap();
+    let psd = cempack::io::psd_table::builtin("cement140").unwrap();
     let mut out: Vec<(u32, f64)> = Vec::new();
     for (d, f) in psd.classes(Digitisation::Genmic, 1.0) {
         let d = d.min(max_d);

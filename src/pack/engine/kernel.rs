@@ -367,14 +367,15 @@ impl Bed {
         let cache = &mut self.cache;
         let ext = cache.shapes[s].ext;
         let (mut b2, mut a2) = (0u32, [0u64; 6]);
-        self.grid.query(&self.pos, p, ext, super::INTERACT_GAP, |r, d| {
-            if r.id == id && d == [0, 0, 0] {
-                return;
-            }
-            if let Some(e) = cache.get(s, r.shape as usize, d) {
-                add_entry(&mut b2, &mut a2, &e);
-            }
-        });
+        self.grid
+            .query(&self.pos, p, ext, super::INTERACT_GAP, |r, d| {
+                if r.id == id && d == [0, 0, 0] {
+                    return;
+                }
+                if let Some(e) = cache.get(s, r.shape as usize, d) {
+                    add_entry(&mut b2, &mut a2, &e);
+                }
+            });
         (b2, a2)
     }
 

@@ -149,7 +149,7 @@ impl Bed {
         Checkpoint {
             format: checkpoint::FORMAT.into(),
             version: checkpoint::VERSION,
-            engine: crate::calibrate::engine_id(),
+            engine: crate::pack::engine_id(),
             fingerprint: checkpoint::fingerprint(&self.params, &self.spec),
             seed: self.params.seed,
             iteration: self.t,
@@ -194,7 +194,7 @@ impl Bed {
     /// ```
     pub fn restore(params: &PackParams, spec: &BedSpec, ck: &Checkpoint) -> Result<Bed> {
         let bad = |m: String| Error::invalid("checkpoint", m);
-        let engine = crate::calibrate::engine_id();
+        let engine = crate::pack::engine_id();
         if ck.engine != engine {
             return Err(bad(format!(
                 "written by {}, this build is {engine}",
