@@ -11,8 +11,8 @@ export CEMPACK_CACHE="$work/cache"
 run() { "$bin" "$@" -q >/dev/null 2>>stderr.txt; }
 run generate --out default
 run generate --method rsa --phase gypsum:0.05 --phase fly-ash:0.1 --clinker cement140 --size 60 --max-diameter-um 40 --seed 7 --out rsa
-run pack --radius 3 --count 80 --box 24x24x60 --cof 0.7 --seed 3 --out bed
-run calibrate --radius 3 --count 60 --box 24x24x60 --cofs 0,1 --seeds 2 --out calib
+run pack --radius 3 --count 80 --size 24x24x60 --cof 0.7 --seed 3 --out bed
+run calibrate --radius 3 --count 60 --size 24x24x60 --cofs 0,1 --seeds 2 --out calib
 cat > plan.toml <<'PLAN'
 seed = 11
 replicates = 2

@@ -1,6 +1,6 @@
 //! The paper's benchmark: 6000 spheres r = 9 in 400x400x2300, RSA to stable.
 //!
-//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--box LXxLYxLZ] [--radius R] [--classes SIZE:COUNT,...] [--threads T] [--no-skip] [--trace K] [--trace-deep K [--slab V]] [--no-settle] [--max N]`
+//! `cargo bench --bench pack_benchmark -- [--cof C] [--seed S] [--count N] [--size LXxLYxLZ] [--radius R] [--classes SIZE:COUNT,...] [--threads T] [--no-skip] [--trace K] [--trace-deep K [--slab V]] [--no-settle] [--max N]`
 //!
 //! Prints one line per K iterations (moving, free fall, phi) with `--trace K`, then a
 //! summary line with the wall seconds of the RSA start and of the run. The engine's
@@ -16,8 +16,8 @@
 //! `--trace-deep` it also prints a `settled:` line at the first iteration where the
 //! default stop rule would have stopped the run.
 
+use cempack::engine::{Bed, BedSpec, GrainClass, PackParams};
 use cempack::grain::Digitisation;
-use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
 use std::time::Instant;
 
 fn main() {
@@ -52,10 +52,10 @@ fn main() {
     let count: usize = get("--count")
         .map(|v| v.parse().expect("--count"))
         .unwrap_or(6000);
-    let dims: Vec<usize> = get("--box")
+    let dims: Vec<usize> = get("--size")
         .unwrap_or_else(|| "400x400x2300".into())
         .split('x')
-        .map(|v| v.parse().expect("--box"))
+        .map(|v| v.parse().expect("--size"))
         .collect();
     let no_settle = args.iter().any(|a| a == "--no-settle");
     if let Some(v) = get("--phi-tol") {

@@ -1,6 +1,6 @@
 //! Remake the built-in calibration tables of `src/tables/` (the ones `generate --method
 //! pack|auto` uses without calibrating): the default 100^3 box at 1 um/voxel, the
-//! default pack-method settings, the cofs of `cempack::packed::CALIBRATION_COFS`, two
+//! default pack-method settings, the cofs of `cempack::pack_method::CALIBRATION_COFS`, two
 //! seeds each.
 //!
 //! `cargo run --release --example builtin_tables -- [NAME ...]` (default: all four)
@@ -9,7 +9,7 @@
 
 use cempack::generate::{example_job, Job};
 use cempack::grain::Digitisation;
-use cempack::packed::{calibrate_for, CofSource, PackMethod};
+use cempack::pack_method::{calibrate_for, CofSource, PackMethod};
 
 fn job(name: &str) -> (Job, String) {
     let mut job = example_job([100, 100, 100], 0.4);
@@ -53,9 +53,10 @@ fn main() {
         let (job, label) = job(&name);
         let path = format!("{}/src/tables/{name}.json", env!("CARGO_MANIFEST_DIR"));
         if rekey {
-            let mut t = cempack::packed::read_table(std::path::Path::new(&path)).expect("table");
+            let mut t =
+                cempack::pack_method::read_table(std::path::Path::new(&path)).expect("table");
             t.grains_key =
-                Some(cempack::packed::grains_key_for(&job, m.min_diameter).expect("key"));
+                Some(cempack::pack_method::grains_key_for(&job, m.min_diameter).expect("key"));
             let mut text = serde_json::to_string_pretty(&t).expect("json");
             text.push('\n');
             std::fs::write(&path, text).expect("write table");

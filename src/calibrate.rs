@@ -16,7 +16,7 @@ pub const SCHEMA_VERSION: u32 = 2;
 #[serde(deny_unknown_fields, rename_all = "kebab-case")]
 pub struct EngineSettings {
     /// Engine mode.
-    pub mode: crate::pack::Mode,
+    pub mode: crate::engine::Mode,
     /// C_E (Eq. 5).
     pub ce: f64,
     /// s_v (Eq. 6).
@@ -28,7 +28,7 @@ pub struct EngineSettings {
     /// Vibration as a fraction of gravity.
     pub vibration: f64,
     /// The window the stop rule watches.
-    pub stop_on: crate::pack::StopMeasure,
+    pub stop_on: crate::engine::StopMeasure,
     /// Iterations per stop-rule window.
     pub window: u64,
     /// Iteration cap.
@@ -39,10 +39,10 @@ impl EngineSettings {
     /// The settings of `params`.
     ///
     /// ```
-    /// let s = cempack::calibrate::EngineSettings::of(&cempack::pack::PackParams::default());
+    /// let s = cempack::calibrate::EngineSettings::of(&cempack::engine::PackParams::default());
     /// assert_eq!(s.sv, 3.0);
     /// ```
-    pub fn of(params: &crate::pack::PackParams) -> Self {
+    pub fn of(params: &crate::engine::PackParams) -> Self {
         EngineSettings {
             mode: params.mode,
             ce: params.ce,
@@ -59,8 +59,8 @@ impl EngineSettings {
     /// The settings of a schema-1 table's option strings (`--sv=2` or `--sv 2`); an
     /// option it does not name is `cempack pack`'s default.
     fn from_options(options: &[String]) -> Result<Self> {
-        let d = Self::of(&crate::pack::PackParams {
-            stop: crate::pack::StopRule {
+        let d = Self::of(&crate::engine::PackParams {
+            stop: crate::engine::StopRule {
                 max_iterations: 20_000,
                 ..Default::default()
             },
@@ -78,9 +78,9 @@ impl EngineSettings {
             }
         };
         let mode = match option_value(options, "mode") {
-            None | Some("contact") => crate::pack::Mode::Contact,
-            Some("gravity") => crate::pack::Mode::Gravity,
-            Some("rsa") => crate::pack::Mode::Rsa,
+            None | Some("contact") => crate::engine::Mode::Contact,
+            Some("gravity") => crate::engine::Mode::Gravity,
+            Some("rsa") => crate::engine::Mode::Rsa,
             Some(other) => {
                 return Err(Error::invalid(
                     "calibration",
@@ -89,8 +89,8 @@ impl EngineSettings {
             }
         };
         let stop_on = match option_value(options, "stop-on") {
-            None | Some("bulk") => crate::pack::StopMeasure::Bulk,
-            Some("deep") => crate::pack::StopMeasure::Deep,
+            None | Some("bulk") => crate::engine::StopMeasure::Bulk,
+            Some("deep") => crate::engine::StopMeasure::Deep,
             Some(other) => {
                 return Err(Error::invalid(
                     "calibration",
@@ -117,7 +117,7 @@ impl EngineSettings {
 /// the "bulk" is the RSA cloud itself, e.g. 0.067 for cement140 at cof 3 on 100x100).
 pub const MIN_BED_PACKING_FRACTION: f64 = 0.15;
 
-pub use crate::pack::engine_id;
+pub use crate::engine::engine_id;
 
 /// One friction coefficient of a calibration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -226,7 +226,7 @@ impl TryFrom<TableFile> for CalibrationTable {
 /// same grains in the same proportions, whatever their size.
 ///
 /// ```
-/// use cempack::pack::GrainClass;
+/// use cempack::engine::GrainClass;
 /// use cempack::grain::Digitisation::Paper;
 /// let a = cempack::calibrate::grains_key(Paper, 1.0, &[GrainClass { size: 9, count: 10 }]);
 /// let b = cempack::calibrate::grains_key(Paper, 1.0, &[GrainClass { size: 9, count: 600 }]);
@@ -236,7 +236,7 @@ impl TryFrom<TableFile> for CalibrationTable {
 pub fn grains_key(
     rule: crate::grain::Digitisation,
     resolution_um: f64,
-    classes: &[crate::pack::GrainClass],
+    classes: &[crate::engine::GrainClass],
 ) -> String {
     let lib = crate::grain::GrainLibrary::new();
     let vox: Vec<(u32, f64)> = classes
@@ -280,14 +280,14 @@ type GridRun = (f64, u64, f64, f64, u64, String);
 /// so the table is the same for any count).
 ///
 /// ```no_run
-/// use cempack::pack::{BedSpec, GrainClass, PackParams};
+/// use cempack::engine::{BedSpec, GrainClass, PackParams};
 /// let spec = BedSpec { dims: [24, 24, 300], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Paper, classes: vec![GrainClass { size: 3, count: 120 }] };
 /// let t = cempack::calibrate::run_grid(&PackParams::default(), &spec, &[0.0, 2.0], &[1], "radius 3").unwrap();
 /// assert_eq!(t.points.len(), 2);
 /// ```
 pub fn run_grid(
-    params: &crate::pack::PackParams,
-    spec: &crate::pack::BedSpec,
+    params: &crate::engine::PackParams,
+    spec: &crate::engine::BedSpec,
     cofs: &[f64],
     seeds: &[u64],
     grains: &str,
@@ -311,7 +311,7 @@ pub fn run_grid(
                 p.cof = cof;
                 p.seed = seed;
                 p.threads = 1;
-                let r = crate::pack::run(&p, spec, &crate::progress::Silent)?;
+                let r = crate::engine::run(&p, spec, &crate::progress::Silent)?;
                 Ok((
                     cof,
                     seed,
@@ -390,11 +390,11 @@ pub fn option_value<'a>(options: &'a [String], key: &str) -> Option<&'a str> {
 /// watches.
 ///
 /// ```
-/// let o = cempack::calibrate::physics_options(&cempack::pack::PackParams::default());
+/// let o = cempack::calibrate::physics_options(&cempack::engine::PackParams::default());
 /// assert_eq!(o[0], ("mode", "contact".to_string()));
 /// assert_eq!(o.last().unwrap(), &("stop-on", "bulk".to_string()));
 /// ```
-pub fn physics_options(params: &crate::pack::PackParams) -> Vec<(&'static str, String)> {
+pub fn physics_options(params: &crate::engine::PackParams) -> Vec<(&'static str, String)> {
     vec![
         ("mode", params.mode.name().to_string()),
         ("ce", params.ce.to_string()),
@@ -530,7 +530,7 @@ impl CalibrationTable {
     /// its packing fractions would not be the ones these settings reach.
     ///
     /// ```
-    /// use cempack::pack::{PackParams, StopMeasure};
+    /// use cempack::engine::{PackParams, StopMeasure};
     /// let t = cempack::calibrate::builtin("mono-r9").unwrap();
     /// let mut p = PackParams::default();
     /// assert!(t.check_settings(&p).is_ok());
@@ -540,7 +540,7 @@ impl CalibrationTable {
     /// p.sv = 1.0;
     /// assert!(t.check_settings(&p).unwrap_err().to_string().contains("--sv=3"));
     /// ```
-    pub fn check_settings(&self, params: &crate::pack::PackParams) -> Result<()> {
+    pub fn check_settings(&self, params: &crate::engine::PackParams) -> Result<()> {
         let mut table_params = params.clone();
         let s = &self.engine_settings;
         table_params.mode = s.mode;

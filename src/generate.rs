@@ -13,9 +13,9 @@ use crate::io::vcctl::{self, IdScheme, WriteOptions};
 use crate::lattice::Lattice;
 use crate::mix::{PhaseSpec, Target};
 use crate::phase;
-use crate::place::{self, ClassRequest, Placement, RsaParams};
 use crate::progress::Progress;
 use crate::psd::{plan_counts, ClassPlan};
+use crate::rsa::{self, ClassRequest, Placement, RsaParams};
 use crate::summary::{PhaseCount, PhasePsd, PsdClassRow, Summary, SCHEMA_VERSION};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -148,12 +148,7 @@ pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
             let classes = psd.classes(job.digitisation, job.lattice.resolution_um);
             for &(d, _) in &classes {
                 if let Some(size) = job.digitisation.size_for_diameter(d) {
-                    place::check_fits(
-                        &job.lattice,
-                        lib.extent(job.digitisation, size),
-                        p.phase,
-                        d,
-                    )?;
+                    rsa::check_fits(&job.lattice, lib.extent(job.digitisation, size), p.phase, d)?;
                 }
             }
             Ok(PhasePlan {
@@ -236,7 +231,7 @@ pub fn run(job: &Job, progress: &dyn Progress) -> Result<Generated> {
         }
     }
     let mut rng = crate::rng::stream(job.seed, "rsa");
-    let placement = place::place(
+    let placement = rsa::place(
         job.lattice,
         job.digitisation,
         &requests,

@@ -13,11 +13,11 @@
 //! - [`particle`]: a placed particle, as recorded in the particle list;
 //! - [`image`]: in-memory phase and particle-id images;
 //! - [`rng`]: the one portable seeded generator (xoshiro256++ seeded by SplitMix64);
-//! - [`place`]: random sequential addition (RSA);
-//! - [`pack`]: the paper's discrete packing engine (RSA cloud, pseudo-contact mechanics);
+//! - [`rsa`]: random sequential addition (RSA), as VCCTL genmic places grains;
+//! - [`engine`]: the paper's discrete packing engine (RSA cloud, pseudo-contact mechanics);
 //! - [`calibrate`]: calibration tables, packing fraction against the friction
 //!   coefficient, and the lookup of `cof` from a target;
-//! - [`packed`]: microstructures cut from a packed bed (`generate --method pack|auto`);
+//! - [`pack_method`]: microstructures cut from a packed bed (`generate --method pack|auto`);
 //! - [`generate`]: the whole job, PSD in, images out;
 //! - [`pipeline`]: the typed job options and the one call that runs a job;
 //! - [`study`]: batch studies over plans of jobs;
@@ -39,6 +39,7 @@
 pub mod analysis;
 pub mod calibrate;
 pub mod clinker;
+pub mod engine;
 pub mod error;
 pub mod export;
 pub mod generate;
@@ -47,16 +48,15 @@ pub mod image;
 pub mod io;
 pub mod lattice;
 pub mod mix;
-pub mod pack;
-pub mod packed;
+pub mod pack_method;
 pub mod particle;
 pub mod phase;
 pub mod pipeline;
-pub mod place;
 pub mod progress;
 pub mod psd;
 pub mod render;
 pub mod rng;
+pub mod rsa;
 pub mod study;
 pub mod summary;
 
@@ -69,3 +69,24 @@ pub use psd::{Psd, PsdModel};
 
 /// The cempack version recorded in every summary.
 pub const VERSION: &str = env!("CARGO_PKG_VERSION");
+
+/// The engine's former name (`cempack::pack`): renamed [`engine`].
+#[deprecated(since = "0.2.0", note = "renamed `cempack::engine`")]
+#[doc(hidden)]
+pub mod pack {
+    pub use crate::engine::*;
+}
+
+/// The pack method's former name (`cempack::packed`): renamed [`pack_method`].
+#[deprecated(since = "0.2.0", note = "renamed `cempack::pack_method`")]
+#[doc(hidden)]
+pub mod packed {
+    pub use crate::pack_method::*;
+}
+
+/// RSA's former name (`cempack::place`): renamed [`rsa`].
+#[deprecated(since = "0.2.0", note = "renamed `cempack::rsa`")]
+#[doc(hidden)]
+pub mod place {
+    pub use crate::rsa::*;
+}

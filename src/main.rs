@@ -7,6 +7,7 @@ use clap::CommandFactory;
 
 fn main() {
     let matches = cli::Cli::command().get_matches();
+    cli::warn_renamed_flags(std::env::args_os().skip(1));
     if let Err(e) = cli::run(&matches) {
         eprintln!("error: {e:#}");
         std::process::exit(2);

@@ -1,7 +1,7 @@
 //! The run summary `<name>.json`. Specification: `formats/summary-json.md`.
 
 use crate::phase::PhaseId;
-use crate::place::Shortfall;
+use crate::rsa::Shortfall;
 use serde::{Deserialize, Serialize};
 
 /// Version of the summary layout; bumped on any incompatible change.

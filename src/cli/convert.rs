@@ -50,9 +50,10 @@ pub struct ConvertArgs {
     /// Voxel order of IN when its header does not tell: z-fastest or x-fastest.
     #[arg(long, value_name = "ORDER")]
     pub order: Option<String>,
-    /// Micrometres per voxel for a particle-list input (default 1.0).
-    #[arg(long, value_name = "UM")]
-    pub resolution: Option<f64>,
+    /// Micrometres per voxel for a particle-list input (default 1.0; `--resolution` is
+    /// the former name of this flag).
+    #[arg(long, alias = "resolution", value_name = "UM")]
+    pub resolution_um: Option<f64>,
     /// Generator seed to record in the raw format's JSON sidecar.
     #[arg(long)]
     pub seed: Option<u64>,
@@ -89,7 +90,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<()> {
         pimg: a.pimg,
         particles: a.particles,
         order,
-        resolution: a.resolution,
+        resolution: a.resolution_um,
         force: a.force,
         options,
     };

@@ -48,6 +48,20 @@ enum Command {
     ReproducePaper(reproduce::ReproduceArgs),
 }
 
+/// Warn on stderr for each former flag name on the command line
+/// ([`cempack::pipeline::RENAMED_KEYS`]); the former names still work.
+pub fn warn_renamed_flags(args: impl IntoIterator<Item = std::ffi::OsString>) {
+    for a in args {
+        let a = a.to_string_lossy();
+        for (old, new) in cempack::pipeline::RENAMED_KEYS {
+            let old = format!("--{old}");
+            if a == old || a.starts_with(&format!("{old}=")) {
+                eprintln!("warning: {old} is now --{new} (the former name still works)");
+            }
+        }
+    }
+}
+
 /// Run the command of the parsed arguments.
 pub fn run(matches: &clap::ArgMatches) -> anyhow::Result<()> {
     use clap::FromArgMatches;

@@ -25,7 +25,7 @@ pub struct ReproduceArgs {
     /// (from 4 d above the floor) waits for the upper layers, which compact last; `bulk`
     /// is `cempack pack`'s default.
     #[arg(long, value_enum, default_value = "deep", value_name = "WINDOW")]
-    pub stop_on: cempack::pack::StopMeasure,
+    pub stop_on: cempack::engine::StopMeasure,
     /// Iteration cap of every run [default: the scale's: 1500, 8000, 20000].
     #[arg(long, value_name = "N")]
     pub max_iterations: Option<u64>,

@@ -72,7 +72,7 @@ impl Conversion {
         let csv = is_csv(&self.input);
         if let Some(r) = self.resolution.filter(|r| !(r.is_finite() && *r > 0.0)) {
             Some(format!(
-                "invalid --resolution {r}: must be a positive number of micrometres"
+                "invalid --resolution-um {r}: must be a positive number of micrometres"
             ))
         } else if self.pimg.is_some() && !matches!(self.format, Format::Vti | Format::LegacyVtk) {
             Some("--pimg adds a particle-id array, which only .vti and .vtk outputs hold".into())

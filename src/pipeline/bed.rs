@@ -3,11 +3,11 @@
 //! (`formats/bed-json.md`).
 
 use super::options::{bad, PsdOptions};
-use crate::error::{Error, Result};
-use crate::grain::{Digitisation, GrainLibrary};
-use crate::pack::{
+use crate::engine::{
     BedSpec, ClassCount, GrainClass, Measures, Mode, PackParams, StopMeasure, StopReason,
 };
+use crate::error::{Error, Result};
+use crate::grain::{Digitisation, GrainLibrary};
 use crate::progress::Progress;
 use crate::psd::PsdModelName;
 use serde::{Deserialize, Serialize};
@@ -74,9 +74,10 @@ pub struct PackOptions {
     pub bed_height: Option<usize>,
     /// Box LXxLYxLZ in voxels, or LXxLY (LZ then holds the RSA cloud at a solid
     /// fraction of 0.05). Default: L = 20 mean diameters.
-    #[cfg_attr(feature = "cli", arg(long = "box", value_name = "LXxLYxLZ"))]
-    #[serde(rename = "box")]
-    pub box_: Option<String>,
+    /// (`--box` is the former name of this flag.)
+    #[cfg_attr(feature = "cli", arg(long, alias = "box", value_name = "LXxLYxLZ"))]
+    #[serde(alias = "box")]
+    pub size: Option<String>,
     /// Engine mode.
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value = "contact"))]
     pub mode: Mode,
@@ -173,7 +174,7 @@ impl Default for PackOptions {
             count: None,
             min_diameter: 2,
             bed_height: None,
-            box_: None,
+            size: None,
             mode: Mode::Contact,
             cof: 0.0,
             ce: p.ce,
@@ -278,12 +279,12 @@ fn parse_box(s: &str) -> Result<(usize, usize, Option<usize>)> {
             .parse::<usize>()
             .ok()
             .filter(|&n| n > 0)
-            .ok_or_else(|| bad("box", s, &format!("`{t}` is not a positive integer")))
+            .ok_or_else(|| bad("size", s, &format!("`{t}` is not a positive integer")))
     };
     match v.len() {
         2 => Ok((num(v[0])?, num(v[1])?, None)),
         3 => Ok((num(v[0])?, num(v[1])?, Some(num(v[2])?))),
-        _ => Err(bad("box", s, "expected LXxLYxLZ or LXxLY")),
+        _ => Err(bad("size", s, "expected LXxLYxLZ or LXxLY")),
     }
 }
 
@@ -400,7 +401,7 @@ impl PackOptions {
             }
             vd / v
         };
-        let (lx, ly, lz) = match &self.box_ {
+        let (lx, ly, lz) = match &self.size {
             Some(s) => parse_box(s)?,
             None => {
                 let l = (20.0 * vol_mean).ceil() as usize;
@@ -513,16 +514,16 @@ pub fn pack(o: &PackOptions, progress: &dyn Progress) -> Result<BedRecord> {
     let bed = o.bed()?;
     let spec = &bed.spec;
     let params = o.params();
-    let every = crate::pack::checkpoint::interval(o.checkpoint_every)?;
+    let every = crate::engine::checkpoint::interval(o.checkpoint_every)?;
     std::fs::create_dir_all(&o.out).map_err(|e| Error::io(&o.out, e))?;
     if let Some(file) = &o.checkpoint {
         crate::export::check_writable(file, true)?;
     }
     let (result, resumed_from, earlier_seconds) = match &o.checkpoint {
-        None => (crate::pack::run(&params, spec, progress)?, None, 0.0),
+        None => (crate::engine::run(&params, spec, progress)?, None, 0.0),
         Some(file) => {
             let t0 = Instant::now();
-            let d = crate::pack::checkpoint::run(&params, spec, progress, file, every, true)?;
+            let d = crate::engine::checkpoint::run(&params, spec, progress, file, every, true)?;
             let earlier = (d.seconds - t0.elapsed().as_secs_f64()).max(0.0);
             (d.result, d.resumed_from, earlier)
         }
@@ -579,7 +580,7 @@ pub fn pack(o: &PackOptions, progress: &dyn Progress) -> Result<BedRecord> {
     })?;
     // Every output is written: the run's checkpoint is no longer needed.
     if let Some(file) = &o.checkpoint {
-        crate::pack::checkpoint::remove(file)?;
+        crate::engine::checkpoint::remove(file)?;
     }
     Ok(record)
 }

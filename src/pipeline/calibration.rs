@@ -4,8 +4,8 @@
 
 use super::bed::{pack, PackOptions};
 use crate::calibrate::{engine_id, grains_key, CalibrationPoint, CalibrationTable, SCHEMA_VERSION};
+use crate::engine::GrainClass;
 use crate::error::{Error, Result};
-use crate::pack::GrainClass;
 use crate::progress::Progress;
 
 /// Parse a comma-separated list of friction coefficients (`0,0.3,0.7`): sorted, without

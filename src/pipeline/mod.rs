@@ -18,5 +18,9 @@ mod run;
 
 pub use bed::{pack, BedGrains, BedRecord, PackOptions, PlannedBed};
 pub use calibration::{calibrate, parse_cofs};
-pub use options::{parse_memory, parse_size, GenerateOptions, PsdOptions, DEFAULT_PSD};
-pub use run::{available_memory, cache_dir, dry_run, generate, job_of, Context, Outcome};
+pub use options::{
+    parse_memory, parse_size, GenerateOptions, PsdOptions, DEFAULT_PSD, RENAMED_KEYS,
+};
+pub use run::{
+    available_memory, cache_dir, dry_run, generate, job_of, pack_method, Context, Outcome,
+};

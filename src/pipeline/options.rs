@@ -102,6 +102,15 @@ impl PsdOptions {
     }
 }
 
+/// Flags (and config, plan and job keys) renamed so that one notion has one name
+/// across the commands: (former name, name). The former names are still accepted, as
+/// clap aliases and serde aliases; the binary warns when one is used.
+///
+/// ```
+/// assert!(cempack::pipeline::RENAMED_KEYS.contains(&("box", "size")));
+/// ```
+pub const RENAMED_KEYS: &[(&str, &str)] = &[("resolution", "resolution-um"), ("box", "size")];
+
 /// Every option of a generation job. Defaults are those of `cempack generate`; the
 /// serde keys are the flags without dashes, and unknown keys are errors.
 ///
@@ -165,9 +174,13 @@ pub struct GenerateOptions {
     )]
     #[serde(deserialize_with = "string_or_integer")]
     pub size: String,
-    /// Micrometres per voxel.
-    #[cfg_attr(feature = "cli", arg(long, value_name = "UM", default_value_t = 1.0))]
-    pub resolution: f64,
+    /// Micrometres per voxel (`--resolution` is the former name of this flag).
+    #[cfg_attr(
+        feature = "cli",
+        arg(long, alias = "resolution", value_name = "UM", default_value_t = 1.0)
+    )]
+    #[serde(alias = "resolution")]
+    pub resolution_um: f64,
     /// Sphere digitisation: genmic (integer diameters, as VCCTL) or paper (Eq. 1, radii).
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Digitisation::Genmic))]
     pub digitisation: Digitisation,
@@ -294,7 +307,7 @@ impl Default for GenerateOptions {
             phase: Vec::new(),
             max_diameter_um: None,
             size: "100".into(),
-            resolution: 1.0,
+            resolution_um: 1.0,
             digitisation: Digitisation::Genmic,
             method: Method::Auto,
             cof: None,
@@ -449,10 +462,10 @@ impl GenerateOptions {
         if let Some(d) = self.max_diameter_um {
             positive("max-diameter-um", d)?;
         }
-        if !(self.resolution.is_finite() && self.resolution > 0.0) {
+        if !(self.resolution_um.is_finite() && self.resolution_um > 0.0) {
             return Err(bad(
-                "resolution",
-                self.resolution,
+                "resolution-um",
+                self.resolution_um,
                 "must be a positive number of um per voxel",
             ));
         }

@@ -7,9 +7,9 @@ use crate::export::{self, ExportOptions, Format, SolidPhases, VoxelValues};
 use crate::generate::{self, Generated, Job, Method, OutputSpec};
 use crate::io::vcctl::{IdScheme, WriteOptions};
 use crate::mix::{parse_phase_arg, PhaseSpec, Target};
-use crate::packed::{self, CofSource, PackMethod, PackReport, TableOrigin};
-use crate::place::RsaParams;
+use crate::pack_method::{self, CofSource, PackMethod, PackReport, TableOrigin};
 use crate::progress::Progress;
+use crate::rsa::RsaParams;
 use crate::summary::Summary;
 use crate::{phase, Lattice};
 use std::path::{Path, PathBuf};
@@ -70,8 +70,8 @@ pub fn cache_dir(o: &GenerateOptions) -> PathBuf {
 pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
     o.validate()?;
     let dims = parse_size(&o.size)?;
-    let max_um = dims.iter().copied().min().unwrap_or(1) as f64 * o.resolution * 4.0;
-    let cement_psd = o.psd_options().resolve(o.resolution, max_um, base)?;
+    let max_um = dims.iter().copied().min().unwrap_or(1) as f64 * o.resolution_um * 4.0;
+    let cement_psd = o.psd_options().resolve(o.resolution_um, max_um, base)?;
     let mut phases = vec![PhaseSpec {
         phase: phase::C3S,
         fraction: 1.0,
@@ -94,7 +94,7 @@ pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
                 psd: Some(psd_name.clone()),
                 ..Default::default()
             }
-            .resolve(o.resolution, max_um, base)?
+            .resolve(o.resolution_um, max_um, base)?
         };
         phases[0].fraction -= f;
         phases.push(PhaseSpec {
@@ -123,7 +123,7 @@ pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
     Ok(Job {
         phases,
         target,
-        lattice: Lattice::periodic(dims, o.resolution),
+        lattice: Lattice::periodic(dims, o.resolution_um),
         digitisation: o.digitisation,
         rsa: RsaParams {
             dispersion: o.dispersion,
@@ -377,33 +377,37 @@ fn pack_or_auto(
             ));
         }
         m.cof = CofSource::Fixed(c);
-        let (g, r) = packed::run(job, &m, format!("pack at the given cof {c}"), progress)?;
+        let (g, r) = pack_method::run(job, &m, format!("pack at the given cof {c}"), progress)?;
         return Ok((g, Some(r.method_reason.clone()), Some(r)));
     }
     let cache = cache_dir(o);
-    let (table, origin) = match packed::find_table(job, &m, o.calibration.as_deref(), Some(&cache))?
-    {
+    let (table, origin) = match pack_method::find_table(
+        job,
+        &m,
+        o.calibration.as_deref(),
+        Some(&cache),
+    )? {
         Some(found) => found,
         None => {
             progress.note(&format!(
                 "no calibration table for these grains: calibrating the engine now ({} runs on a {}x{} bed; cached in {})",
-                packed::CALIBRATION_COFS.len(),
+                pack_method::CALIBRATION_COFS.len(),
                 job.lattice.dims[0],
                 job.lattice.dims[1],
                 cache.display()
             ));
-            let t = packed::calibrate_for(
+            let t = pack_method::calibrate_for(
                 job,
                 &m,
                 &o.psd_options().label(),
-                &packed::CALIBRATION_SEEDS,
+                &pack_method::CALIBRATION_SEEDS,
             )?;
-            let p = packed::store_table(job, &m, &t, &cache)?;
+            let p = pack_method::store_table(job, &m, &t, &cache)?;
             (t, TableOrigin::Calibrated(p))
         }
     };
     let reason = if o.method == Method::Auto {
-        let (pack, why) = packed::choose(job, &table, m.min_diameter)?;
+        let (pack, why) = pack_method::choose(job, &table, m.min_diameter)?;
         if !pack {
             return Ok((
                 generate::run(job, progress)?,
@@ -416,7 +420,7 @@ fn pack_or_auto(
         format!("pack (table: {origin})")
     };
     m.cof = CofSource::Table(Box::new(table), origin.to_string());
-    let (g, r) = packed::run(job, &m, reason.clone(), progress)?;
+    let (g, r) = pack_method::run(job, &m, reason.clone(), progress)?;
     Ok((g, Some(reason), Some(r)))
 }
 
@@ -469,12 +473,12 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
     if o.method != Method::Rsa && o.cof.is_none() {
         let m = pack_method(o);
         let method = format!("{:?}", o.method).to_lowercase();
-        match packed::find_table(&job, &m, o.calibration.as_deref(), Some(&cache_dir(o)))? {
+        match pack_method::find_table(&job, &m, o.calibration.as_deref(), Some(&cache_dir(o)))? {
             Some((t, origin)) => {
                 let (lo, hi) = t.range();
                 let _ = writeln!(s, "method {method}: calibration table {origin}, packed fraction {lo:.4} to {hi:.4}");
                 if o.method == Method::Auto {
-                    let (pack, why) = packed::choose(&job, &t, m.min_diameter)?;
+                    let (pack, why) = pack_method::choose(&job, &t, m.min_diameter)?;
                     let _ = writeln!(s, "{} {why}", if pack { "packs:" } else { "no packing:" });
                 }
             }
@@ -482,7 +486,7 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
                 let _ = writeln!(
                     s,
                     "method {method}: no calibration table for these grains; the run calibrates first ({} engine runs)",
-                    packed::CALIBRATION_COFS.len()
+                    pack_method::CALIBRATION_COFS.len()
                 );
             }
         }

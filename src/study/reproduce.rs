@@ -12,10 +12,10 @@
 //! [`Report::write`] writes as `reproduce-paper.md` and `reproduce-paper.json`.
 
 use crate::analysis;
+use crate::engine::{self, BedSpec, GrainClass, Mode, PackParams, StopMeasure};
 use crate::error::{Error, Result};
 use crate::generate::example_job;
 use crate::grain::Digitisation;
-use crate::pack::{self, BedSpec, GrainClass, Mode, PackParams, StopMeasure};
 use crate::psd::PsdModel;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
@@ -257,7 +257,7 @@ fn psd_spec(model: PsdModel, l: usize) -> Result<BedSpec> {
     job.max_diameter_um = Some((0.6 * l as f64).floor());
     job.phases[0].psd = model.to_psd(1.0, 400.0)?;
     job.target = crate::mix::Target::SolidFraction(0.5);
-    let b = crate::packed::bed_for(&job, 2, 0.0, 1)?;
+    let b = crate::pack_method::bed_for(&job, 2, 0.0, 1)?;
     Ok(b.spec)
 }
 
@@ -390,7 +390,7 @@ fn execute(
     every: std::time::Duration,
     resume: bool,
 ) -> Result<(Vec<Row>, Option<u64>)> {
-    let done = pack::checkpoint::run(
+    let done = engine::checkpoint::run(
         &run.params,
         &run.spec,
         &crate::progress::Silent,
@@ -402,9 +402,9 @@ fn execute(
     let (r, secs, resumed) = (done.result, done.seconds, done.resumed_from);
     let m = &r.measures;
     let stop = match r.stop_reason {
-        pack::StopReason::Settled => "Settled",
-        pack::StopReason::IterationCap => CAPPED,
-        pack::StopReason::RsaOnly => "RsaOnly",
+        engine::StopReason::Settled => "Settled",
+        engine::StopReason::IterationCap => CAPPED,
+        engine::StopReason::RsaOnly => "RsaOnly",
     }
     .to_string();
     let mut rows = vec![Row {
@@ -702,7 +702,7 @@ fn rows_of(
     if let Some(rows) = earlier {
         return Ok((rows, Outcome::Loaded));
     }
-    let every = pack::checkpoint::interval(opts.checkpoint_every)?;
+    let every = engine::checkpoint::interval(opts.checkpoint_every)?;
     let ck = checkpoint_file(file);
     if opts.resume && ck.exists() {
         events(Event::Resuming {
@@ -718,7 +718,7 @@ fn rows_of(
         Ok(())
     })?;
     // The run file is written: the checkpoint is no longer needed.
-    pack::checkpoint::remove(&ck)?;
+    engine::checkpoint::remove(&ck)?;
     Ok((stored.rows, Outcome::Ran { resumed_from }))
 }
 
@@ -750,7 +750,7 @@ impl Plan {
             s.window = w;
         }
         s.measure = opts.stop_on;
-        pack::checkpoint::interval(opts.checkpoint_every)?;
+        engine::checkpoint::interval(opts.checkpoint_every)?;
         let runs = plan(&s, opts.seed, &opts.studies)?;
         Ok(Plan {
             opts,

@@ -17,7 +17,7 @@ fn a_schema_1_table_is_still_read() {
     assert_eq!(t.engine_settings.max_iterations, 5000);
     assert_eq!(t.engine_settings.gravity, 16.0 / 3.0);
     t.check_settings(
-        &cempack::packed::PackMethod::new(cempack::packed::CofSource::Fixed(0.0)).params,
+        &cempack::pack_method::PackMethod::new(cempack::pack_method::CofSource::Fixed(0.0)).params,
     )
     .unwrap();
     let future = r#"{"schema_version": 3, "engine": "e", "digitisation": "genmic", "resolution_um": 1.0, "grains": "g", "points": []}"#;
@@ -37,7 +37,7 @@ fn calibration_table_is_monotone_and_looks_up_cof() {
         "4",
         "--count",
         "350",
-        "--box",
+        "--size",
         "40x40x600",
         "--window",
         "200",
@@ -60,11 +60,14 @@ fn calibration_table_is_monotone_and_looks_up_cof() {
     assert_eq!(t.schema_version, 2);
     assert_eq!(t.engine_settings.sv, 3.0);
     assert_eq!(t.engine_settings.ce, 500.0);
-    assert_eq!(t.engine_settings.mode, cempack::pack::Mode::Contact);
-    assert_eq!(t.engine_settings.stop_on, cempack::pack::StopMeasure::Bulk);
-    let mut p = cempack::pack::PackParams::default();
+    assert_eq!(t.engine_settings.mode, cempack::engine::Mode::Contact);
+    assert_eq!(
+        t.engine_settings.stop_on,
+        cempack::engine::StopMeasure::Bulk
+    );
+    let mut p = cempack::engine::PackParams::default();
     t.check_settings(&p).unwrap();
-    p.stop.measure = cempack::pack::StopMeasure::Deep;
+    p.stop.measure = cempack::engine::StopMeasure::Deep;
     assert!(t.check_settings(&p).is_err());
     assert_eq!(t.points.len(), 3);
     // Each point is the run kept beside the table.

@@ -63,7 +63,7 @@ pub fn kill_past_checkpoint(args: &[String], checkpoints: impl Fn() -> Vec<PathB
     let at = |f: &PathBuf| {
         std::fs::read(f)
             .ok()
-            .and_then(|t| cempack::pack::checkpoint::read(&t[..]).ok())
+            .and_then(|t| cempack::engine::checkpoint::read(&t[..]).ok())
             .map_or(0, |c| c.iteration)
     };
     while !checkpoints().iter().any(|f| at(f) > past) {

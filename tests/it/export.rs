@@ -901,7 +901,7 @@ fn convert_cli_every_format() {
         "convert",
         &s(&csv),
         &s(&d.join("p.vtp")),
-        "--resolution",
+        "--resolution-um",
         "2",
     ]);
     assert!(o.status.success(), "{}", stderr(&o));

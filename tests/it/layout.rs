@@ -149,7 +149,7 @@ fn the_cli_is_thin_and_no_file_is_too_long() {
     for f in &files {
         let n = lines(f);
         assert!(n <= 1000, "{} has {n} lines", f.display());
-        if f.starts_with(src().join("pack")) {
+        if f.starts_with(src().join("engine")) {
             assert!(n <= 800, "the engine's {} has {n} lines", f.display());
         }
     }
@@ -157,14 +157,14 @@ fn the_cli_is_thin_and_no_file_is_too_long() {
 
 /// Unsafe code lives in one module with its proofs; the crate denies it elsewhere.
 #[test]
-fn unsafe_code_only_in_pack_sys() {
+fn unsafe_code_only_in_engine_sys() {
     let lib = std::fs::read_to_string(src().join("lib.rs")).unwrap();
     assert!(lib.contains("#![deny(unsafe_code)]"));
     let mut files = Vec::new();
     sources(&src(), &mut files);
     for f in files {
         let text = std::fs::read_to_string(&f).unwrap();
-        if f.ends_with("pack/sys.rs") {
+        if f.ends_with("engine/sys.rs") {
             assert!(text.contains("// SAFETY:"));
             continue;
         }

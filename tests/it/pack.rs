@@ -2,8 +2,8 @@
 //! wrap, exactness of the free-fall skip, determinism, the CLI.
 
 use crate::common::{cempack, cempack_env, kill_past_checkpoint, scratch, stderr};
+use cempack::engine::{self, Bed, BedSpec, GrainClass, Mode, PackParams};
 use cempack::grain::Digitisation;
-use cempack::pack::{self, Bed, BedSpec, GrainClass, Mode, PackParams};
 use cempack::particle::Particle;
 use cempack::progress::Silent;
 
@@ -73,7 +73,7 @@ fn bulk(mode: Mode, cof: f64, seed: u64) -> f64 {
     } else {
         s
     };
-    pack::run(&p, &s, &Silent)
+    engine::run(&p, &s, &Silent)
         .unwrap()
         .measures
         .packing_fraction_bulk
@@ -143,7 +143,7 @@ fn free_fall_skip_is_exact() {
             let mut p = params(Mode::Contact, 0.3, 9);
             p.free_fall_skip = skip;
             p.stop.max_iterations = iterations;
-            let r = pack::run(&p, &s, &Silent).unwrap();
+            let r = engine::run(&p, &s, &Silent).unwrap();
             (r.particles, r.iterations, r.moves)
         };
         assert_eq!(run(true), run(false), "{classes:?}");
@@ -178,7 +178,7 @@ fn run_restored_from_checkpoints_gives_the_uninterrupted_bed() {
         let mut p = params(Mode::Contact, cof, 5);
         p.stop.window = 60;
         p.stop.max_iterations = 700;
-        let whole = pack::run(&p, &s, &Silent).unwrap();
+        let whole = engine::run(&p, &s, &Silent).unwrap();
         let mut bed = Bed::from_rsa(&p, &s).unwrap();
         for (piece, &at) in stops.iter().enumerate() {
             let r = bed.run_with(
@@ -196,8 +196,8 @@ fn run_restored_from_checkpoints_gives_the_uninterrupted_bed() {
                 assert!(bed.falling_count() > 0, "no grain in free fall at {at}");
             }
             let mut file = Vec::new();
-            pack::checkpoint::write(&mut file, &bed.checkpoint(at as f64)).unwrap();
-            let ck = pack::checkpoint::read(&file[..]).unwrap();
+            engine::checkpoint::write(&mut file, &bed.checkpoint(at as f64)).unwrap();
+            let ck = engine::checkpoint::read(&file[..]).unwrap();
             assert_eq!((ck.iteration, ck.seconds), (at, at as f64));
             let mut q = p.clone();
             q.threads = 1 + (piece + 1) % 2;
@@ -218,7 +218,7 @@ fn run_restored_from_checkpoints_gives_the_uninterrupted_bed() {
         reasons.push(whole.stop_reason);
     }
     assert!(
-        reasons.contains(&pack::StopReason::Settled),
+        reasons.contains(&engine::StopReason::Settled),
         "no bed stopped by the window rule ({reasons:?}): the restored history is not tested"
     );
 }
@@ -234,11 +234,11 @@ fn restore_refuses_a_checkpoint_of_another_run_or_a_damaged_one() {
         bed.step();
     }
     let ck = bed.checkpoint(0.0);
-    let refused = |p: &PackParams, s: &BedSpec, ck: &pack::Checkpoint| match Bed::restore(p, s, ck)
-    {
-        Ok(_) => panic!("a checkpoint of another run or a damaged one was accepted"),
-        Err(e) => e.to_string(),
-    };
+    let refused =
+        |p: &PackParams, s: &BedSpec, ck: &engine::Checkpoint| match Bed::restore(p, s, ck) {
+            Ok(_) => panic!("a checkpoint of another run or a damaged one was accepted"),
+            Err(e) => e.to_string(),
+        };
     let mut other = p.clone();
     other.seed = 3;
     assert!(refused(&other, &s, &ck).contains("of another run"));
@@ -269,18 +269,18 @@ fn restore_refuses_a_checkpoint_of_another_run_or_a_damaged_one() {
     e.history.pop();
     assert!(refused(&p, &s, &e).contains("4 history rows for 5 iterations"));
     let mut text = Vec::new();
-    pack::checkpoint::write(&mut text, &ck).unwrap();
+    engine::checkpoint::write(&mut text, &ck).unwrap();
     let text = String::from_utf8(text)
         .unwrap()
         .replace("\"version\":1", "\"version\":9");
-    let err = pack::checkpoint::read(text.as_bytes())
+    let err = engine::checkpoint::read(text.as_bytes())
         .unwrap_err()
         .to_string();
     assert!(
         err.contains("version: 9: this build reads version 1"),
         "{err}"
     );
-    let err = pack::checkpoint::read(&b"{\"format\":\"cempack-checkpoint\",\"vers"[..])
+    let err = engine::checkpoint::read(&b"{\"format\":\"cempack-checkpoint\",\"vers"[..])
         .unwrap_err()
         .to_string();
     assert!(err.contains("checkpoint"), "a truncated file: {err}");
@@ -300,7 +300,7 @@ fn pack_killed_and_started_again_goes_on_from_its_checkpoint() {
         "3",
         "--count",
         "400",
-        "--box",
+        "--size",
         "40x40x300",
         "--cof",
         "0.3",
@@ -397,7 +397,7 @@ fn run_with_threads(
     let mut p = params(Mode::Contact, cof, seed);
     p.threads = threads;
     p.stop.max_iterations = max_iterations;
-    let r = pack::run(&p, s, &Silent).unwrap();
+    let r = engine::run(&p, s, &Silent).unwrap();
     (r.particles, r.iterations, r.moves)
 }
 
@@ -464,7 +464,7 @@ fn periodic_wrap_in_x_and_y() {
     assert_eq!(c.contacts(), vec![(1, 1, 0), (1, 1, 0)]);
 }
 
-/// The engine advises its large tables for transparent huge pages (`pack::sys`): where
+/// The engine advises its large tables for transparent huge pages (`engine::sys`): where
 /// memory sits must not change a bed, whether the advice is given, turned off, or a
 /// user's own `GLIBC_TUNABLES` is set.
 #[test]
@@ -486,7 +486,7 @@ fn huge_pages_do_not_change_the_bed() {
                 "6",
                 "--sigma",
                 "0.5",
-                "--box",
+                "--size",
                 "30x30",
                 "--bed-height",
                 "30",
@@ -523,7 +523,7 @@ fn the_binary_does_not_start_itself_again() {
             "4",
             "--count",
             "3000",
-            "--box",
+            "--size",
             "80x80x900",
         ])
         .args(["--no-image", "--quiet", "--out", dir.to_str().unwrap()])
@@ -583,7 +583,7 @@ fn pack_cli_writes_outputs_and_is_thread_independent() {
             "3",
             "--count",
             "60",
-            "--box",
+            "--size",
             "24x24x200",
             "--cof",
             "0.3",
@@ -645,7 +645,7 @@ fn pack_cli_stop_on_is_recorded_and_used() {
             "3",
             "--count",
             "400",
-            "--box",
+            "--size",
             "30x30x400",
             "--cof",
             "0",
@@ -674,7 +674,7 @@ fn pack_cli_stop_on_is_recorded_and_used() {
     }
     // bed.json records the parameters the engine ran with. Here both rules fire when
     // the mean height settles, at the same iteration; the rule itself is tested on a
-    // synthetic history in `pack::engine`.
+    // synthetic history in `engine::engine`.
     assert!(iterations.iter().all(|&i| i < 3000), "{iterations:?}");
 }
 
@@ -683,17 +683,17 @@ fn pack_cli_rejects_bad_input() {
     let dir = scratch("pack-bad");
     let out = dir.to_str().unwrap();
     let o = cempack(&[
-        "pack", "--radius", "3", "--count", "5", "--box", "24xfoo", "--out", out,
+        "pack", "--radius", "3", "--count", "5", "--size", "24xfoo", "--out", out,
     ]);
     assert!(!o.status.success());
-    assert!(stderr(&o).contains("--box 24xfoo"), "{}", stderr(&o));
+    assert!(stderr(&o).contains("--size 24xfoo"), "{}", stderr(&o));
     let o = cempack(&[
         "pack",
         "--radius",
         "9",
         "--count",
         "5",
-        "--box",
+        "--size",
         "20x20x100",
         "--out",
         out,
@@ -715,7 +715,7 @@ fn pack_dry_run_estimates_and_writes_nothing() {
         "9",
         "--count",
         "6000",
-        "--box",
+        "--size",
         "400x400x2300",
         "--out",
         out.to_str().unwrap(),
@@ -732,4 +732,34 @@ fn pack_dry_run_estimates_and_writes_nothing() {
         "{text}"
     );
     assert!(!out.exists());
+}
+
+/// `--box` is the former name of `pack --size`: it still works, gives the same bed,
+/// and the binary says the flag is renamed.
+#[test]
+fn the_former_flag_box_still_works_and_warns() {
+    let mut beds = Vec::new();
+    for flag in ["--size", "--box"] {
+        let dir = scratch(&format!("pack-renamed{flag}"));
+        let o = cempack(&[
+            "pack",
+            "--radius",
+            "3",
+            "--count",
+            "20",
+            flag,
+            "20x20x40",
+            "--max-iterations",
+            "200",
+            "--no-image",
+            "--quiet",
+            "--out",
+            dir.to_str().unwrap(),
+        ]);
+        assert!(o.status.success(), "{}", stderr(&o));
+        let warned = stderr(&o).contains("warning: --box is now --size");
+        assert_eq!(warned, flag == "--box", "{}", stderr(&o));
+        beds.push(std::fs::read(dir.join("bed.particles.csv")).unwrap());
+    }
+    assert_eq!(beds[0], beds[1]);
 }

@@ -200,9 +200,9 @@ fn a_psd_without_a_table_is_calibrated_once_and_cached() {
     assert!(table.starts_with("calibrated now, cached at "), "{table}");
     let files: Vec<_> = std::fs::read_dir(&cache).unwrap().collect();
     assert_eq!(files.len(), 1);
-    let t = cempack::packed::read_table(&files[0].as_ref().unwrap().path()).unwrap();
+    let t = cempack::pack_method::read_table(&files[0].as_ref().unwrap().path()).unwrap();
     t.check_current("paper").unwrap();
-    assert_eq!(t.points.len(), cempack::packed::CALIBRATION_COFS.len());
+    assert_eq!(t.points.len(), cempack::pack_method::CALIBRATION_COFS.len());
     let second = run("pm-fly-2", "0.45");
     assert!(
         second["packing"]["table"]
@@ -284,7 +284,7 @@ fn a_calibration_file_made_with_other_engine_settings_is_refused() {
     for (change, option) in [
         (
             (|t: &mut cempack::calibrate::CalibrationTable| {
-                t.engine_settings.stop_on = cempack::pack::StopMeasure::Deep
+                t.engine_settings.stop_on = cempack::engine::StopMeasure::Deep
             }) as fn(&mut cempack::calibrate::CalibrationTable),
             "--stop-on=deep",
         ),
@@ -403,7 +403,7 @@ fn reproduce_paper_tiny_runs_every_study() {
 }
 
 /// A table in the cache is found under the name the library gives the job
-/// (`packed::cache_name`), whatever the thread count; a schema-1 table
+/// (`pack_method::cache_name`), whatever the thread count; a schema-1 table
 /// (fixtures/calibration-cache/, written before the tables held typed settings) is read
 /// from there.
 #[test]
@@ -422,7 +422,7 @@ threads = 2
     let o: cempack::pipeline::GenerateOptions =
         cempack::pipeline::config::from_toml(toml, Path::new("job.toml")).unwrap();
     let job = cempack::pipeline::job_of(&o, None).unwrap();
-    let name = cempack::packed::cache_name(&job, &cempack::pipeline::pack_method(&o)).unwrap();
+    let name = cempack::pack_method::cache_name(&job, &cempack::pipeline::pack_method(&o)).unwrap();
     let old = std::fs::read_dir(fixture("calibration-cache"))
         .unwrap()
         .next()

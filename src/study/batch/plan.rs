@@ -33,6 +33,12 @@ impl JobCommand {
             .and_then(|v| v.as_object().map(|m| m.keys().cloned().collect()))
             .unwrap_or_default();
         keys.extend(["force".to_string(), "calibration-cache".to_string()]);
+        // Former names are still read (serde aliases of the options).
+        for (old, new) in pipeline::RENAMED_KEYS {
+            if keys.iter().any(|k| k == new) {
+                keys.push(old.to_string());
+            }
+        }
         keys
     }
 }

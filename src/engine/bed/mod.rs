@@ -1,5 +1,5 @@
 //! The bed state and one iteration of the engine. See the module doc of
-//! [`crate::pack`] and `formats/engine.md`.
+//! [`crate::engine`] and `formats/engine.md`.
 //!
 //! - [`setup`]: building a bed (RSA cloud, given grains, checkpoint) and its state;
 //! - [`neighbours`]: the neighbour lists;
@@ -40,7 +40,7 @@ pub struct StepStats {
     /// Particles that were in provable free fall (their move was not computed).
     pub falling: usize,
     /// Bulk packing fraction after the iteration (window rule of
-    /// [`Measures`](crate::pack::Measures)).
+    /// [`Measures`](crate::engine::Measures)).
     pub phi_bulk: f64,
     /// Mean reference-voxel height.
     pub mean_height: f64,
@@ -307,7 +307,7 @@ impl Bed {
     /// Run one iteration.
     ///
     /// ```
-    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// use cempack::engine::{Bed, BedSpec, GrainClass, PackParams};
     /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
     ///     digitisation: cempack::grain::Digitisation::Paper,
     ///     classes: vec![GrainClass { size: 3, count: 10 }] };
@@ -354,7 +354,7 @@ impl Bed {
     /// Check that no two bodies share a voxel and every body is inside the walls.
     ///
     /// ```
-    /// # use cempack::pack::*;
+    /// # use cempack::engine::*;
     /// # let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Genmic, classes: vec![GrainClass { size: 5, count: 10 }] };
     /// let bed = Bed::from_rsa(&PackParams::default(), &spec).unwrap();
     /// assert!(bed.check_no_overlap().is_ok());
@@ -409,7 +409,7 @@ fn paper_spec(dims: [usize; 3], classes: &[(u32, usize)]) -> BedSpec {
         digitisation: crate::grain::Digitisation::Paper,
         classes: classes
             .iter()
-            .map(|&(size, count)| crate::pack::GrainClass { size, count })
+            .map(|&(size, count)| crate::engine::GrainClass { size, count })
             .collect(),
     }
 }

@@ -1,10 +1,10 @@
 //! The stop rule, the run loop, and the measures of a bed.
 
 use super::{Bed, INTERACT_GAP};
-use crate::pack::grid::Lists;
-use crate::pack::measure::{self, Measures};
-use crate::pack::shape::FACE_BITS;
-use crate::pack::{Mode, PackResult, StopMeasure, StopReason};
+use crate::engine::grid::Lists;
+use crate::engine::measure::{self, Measures};
+use crate::engine::shape::FACE_BITS;
+use crate::engine::{Mode, PackResult, StopMeasure, StopReason};
 use crate::particle::Particle;
 use crate::progress::Progress;
 
@@ -113,7 +113,7 @@ impl Bed {
     /// is (a later `run_with` goes on from there).
     ///
     /// ```
-    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// use cempack::engine::{Bed, BedSpec, GrainClass, PackParams};
     /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
     ///     digitisation: cempack::grain::Digitisation::Paper,
     ///     classes: vec![GrainClass { size: 3, count: 10 }] };
@@ -166,7 +166,7 @@ impl Bed {
     /// moves, walls it touches).
     ///
     /// ```
-    /// use cempack::pack::{Bed, BedSpec, PackParams};
+    /// use cempack::engine::{Bed, BedSpec, PackParams};
     /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
     ///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
     /// let mut bed = Bed::from_grains(&PackParams::default(), &spec, &[(3, [5, 5, 3]), (3, [5, 5, 10])]).unwrap();
@@ -287,8 +287,8 @@ impl Bed {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pack::engine::paper_spec;
-    use crate::pack::PackParams;
+    use crate::engine::bed::paper_spec;
+    use crate::engine::PackParams;
 
     /// A bed whose history has a flat bulk phi and a deep phi still rising by 1 % per
     /// window: the bulk rule stops it, the deep rule does not until the deep phi is flat.

@@ -2,7 +2,7 @@
 //! choice of `--method auto`.
 //!
 //! The target (w/c, solid fraction or porosity) is met by the packing engine of
-//! [`crate::pack`] with the friction coefficient as the knob:
+//! [`crate::engine`] with the friction coefficient as the knob:
 //!
 //! 1. [`crate::generate::plan`] turns the mix into particle counts for the requested box.
 //!    The classes of nominal diameter `min_diameter` voxels and above are the *packed*
@@ -34,16 +34,16 @@
 //! `reports/pack-method.md`.
 
 use crate::calibrate::CalibrationTable;
+use crate::engine::{self, BedSpec, GrainClass, PackParams};
 use crate::error::{Error, Result};
 use crate::generate::{self, Generated, Job, PhasePlan};
 use crate::grain::GrainLibrary;
 use crate::image::{ParticleImage, PhaseImage};
 use crate::lattice::Lattice;
-use crate::pack::{self, BedSpec, GrainClass, PackParams};
 use crate::particle::Particle;
 use crate::phase::PhaseId;
-use crate::place::{self, ClassRequest, Placement};
 use crate::progress::Progress;
+use crate::rsa::{self, ClassRequest, Placement};
 use rand::seq::SliceRandom;
 
 /// Where `cof` comes from.
@@ -80,7 +80,7 @@ impl PackMethod {
     /// iterations; `reports/pack-method.md`).
     ///
     /// ```
-    /// let m = cempack::packed::PackMethod::new(cempack::packed::CofSource::Fixed(0.7));
+    /// let m = cempack::pack_method::PackMethod::new(cempack::pack_method::CofSource::Fixed(0.7));
     /// assert_eq!(m.min_diameter, 5);
     /// ```
     pub fn new(cof: CofSource) -> Self {
@@ -132,7 +132,7 @@ type PackedClass = (u32, u32, Vec<(PhaseId, usize)>);
 ///
 /// ```
 /// let job = cempack::generate::example_job([60, 60, 60], 0.3);
-/// let b = cempack::packed::bed_for(&job, 5, 20.0, 1).unwrap();
+/// let b = cempack::pack_method::bed_for(&job, 5, 20.0, 1).unwrap();
 /// assert_eq!(b.spec.dims[0], 60);
 /// assert!(b.spec.classes.iter().all(|c| c.size >= 5));
 /// assert_eq!(b.phases.len(), b.spec.classes.iter().map(|c| c.count).sum::<usize>());
@@ -221,7 +221,7 @@ pub fn bed_for(job: &Job, min_diameter: u32, wall_um: f64, seed: u64) -> Result<
 
 /// Cut `[0, nz)` above `z0` out of a packed bed into a box walled in z, with the phases
 /// of `phases` (bed grain order) and ids renumbered from 2 in bed order.
-fn cut(r: &pack::PackResult, phases: &[PhaseId], dims: [usize; 3], z0: usize) -> Placement {
+fn cut(r: &engine::PackResult, phases: &[PhaseId], dims: [usize; 3], z0: usize) -> Placement {
     let (_, bed_ids) = r.rasterise([0, 0, z0], dims);
     let lattice = Lattice::walled_z(dims, r.resolution_um);
     let mut voxels_of = vec![0u32; r.particles.len()];
@@ -315,7 +315,7 @@ fn round(
     params.cof = cof;
     params.seed = crate::rng::derive_seed(job.seed, "pack-engine");
     params.phase = bed.phases.first().copied().unwrap_or(crate::phase::C3S);
-    let r = pack::run(&params, &bed.spec, progress)?;
+    let r = engine::run(&params, &bed.spec, progress)?;
     let seconds = started.elapsed().as_secs_f64();
     let [nx, ny, nz] = job.lattice.dims;
     let top = r.top();
@@ -369,7 +369,7 @@ fn round(
     let fines = fines_requests(&bed.plan, m.min_diameter, ratio);
     let target = generate::solid_fraction_of(job)?;
     let mut rng = crate::rng::stream(job.seed, "pack-fines");
-    let placement = place::place_onto(
+    let placement = rsa::place_onto(
         cut_placement,
         job.digitisation,
         &fines,
@@ -414,7 +414,7 @@ fn reachable(table: &CalibrationTable, packed_share: f64) -> [f64; 2] {
 /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
 /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: "genmic".into(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(2.0, 0.40)], grains_key: None, dims: None, min_diameter: None };
 /// let job = cempack::generate::example_job([60, 60, 60], 0.6);
-/// let (pack, why) = cempack::packed::choose(&job, &t, 5).unwrap();
+/// let (pack, why) = cempack::pack_method::choose(&job, &t, 5).unwrap();
 /// assert!(!pack && why.contains("RSA"));
 /// ```
 pub fn choose(job: &Job, table: &CalibrationTable, min_diameter: u32) -> Result<(bool, String)> {
@@ -455,7 +455,7 @@ pub fn choose(job: &Job, table: &CalibrationTable, min_diameter: u32) -> Result<
 /// Generate `job` by packing: see the module docs.
 ///
 /// ```no_run
-/// use cempack::packed::{run, CofSource, PackMethod};
+/// use cempack::pack_method::{run, CofSource, PackMethod};
 /// let job = cempack::generate::example_job([60, 60, 60], 0.3);
 /// let (g, report) = run(&job, &PackMethod::new(CofSource::Fixed(0.7)), "pack".into(), &cempack::progress::Silent).unwrap();
 /// assert_eq!(report.rounds.len(), 1);
@@ -636,7 +636,7 @@ pub const CALIBRATION_SEEDS: [u64; 1] = [1];
 ///
 /// ```
 /// let job = cempack::generate::example_job([60, 60, 60], 0.4);
-/// let spec = cempack::packed::calibration_bed(&job, 5, 20.0).unwrap();
+/// let spec = cempack::pack_method::calibration_bed(&job, 5, 20.0).unwrap();
 /// assert_eq!(&spec.dims[..2], &[60, 60]);
 /// ```
 pub fn calibration_bed(job: &Job, min_diameter: u32, wall_um: f64) -> Result<BedSpec> {
@@ -658,9 +658,9 @@ pub fn calibration_bed(job: &Job, min_diameter: u32, wall_um: f64) -> Result<Bed
 /// let a = cempack::generate::example_job([60, 60, 60], 0.4);
 /// let mut b = cempack::generate::example_job([60, 60, 60], 0.3);
 /// b.lattice.dims = [80, 80, 70];
-/// let ka = cempack::packed::grains_key_for(&a, 5).unwrap();
+/// let ka = cempack::pack_method::grains_key_for(&a, 5).unwrap();
 /// assert!(ka.starts_with("genmic 1um "));
-/// assert_eq!(ka, cempack::packed::grains_key_for(&b, 5).unwrap());
+/// assert_eq!(ka, cempack::pack_method::grains_key_for(&b, 5).unwrap());
 /// ```
 pub fn grains_key_for(job: &Job, min_diameter: u32) -> Result<String> {
     let lib = GrainLibrary::new();
@@ -709,7 +709,7 @@ pub fn calibrate_for(
 /// id, the [`crate::calibrate::EngineSettings`] as JSON, the bed size and the wall margin.
 ///
 /// ```
-/// use cempack::packed::*;
+/// use cempack::pack_method::*;
 /// let job = cempack::generate::example_job([60, 60, 60], 0.4);
 /// let n = cache_name(&job, &PackMethod::new(CofSource::Fixed(0.0))).unwrap();
 /// assert!(n.starts_with("calibration-") && n.ends_with(".json"));
@@ -835,7 +835,7 @@ mod tests {
         let job = crate::generate::example_job([60, 60, 60], 0.4);
         let bulk = PackMethod::new(CofSource::Fixed(0.0));
         let mut deep = PackMethod::new(CofSource::Fixed(0.0));
-        deep.params.stop.measure = crate::pack::StopMeasure::Deep;
+        deep.params.stop.measure = crate::engine::StopMeasure::Deep;
         let mut threads = PackMethod::new(CofSource::Fixed(0.7));
         threads.params.threads = 2;
         threads.params.seed = 9;

@@ -134,7 +134,7 @@ fn fits(ids: &[u32], l: &Lattice, shape: &ZRuns, p: [usize; 3]) -> bool {
 ///
 /// ```
 /// use cempack::Lattice;
-/// assert!(cempack::place::check_fits(&Lattice::periodic([20, 20, 20], 1.0), 30, 1, 30).is_err());
+/// assert!(cempack::rsa::check_fits(&Lattice::periodic([20, 20, 20], 1.0), 30, 1, 30).is_err());
 /// ```
 pub fn check_fits(lattice: &Lattice, extent: u32, phase: PhaseId, diameter: u32) -> Result<()> {
     let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u32;
@@ -160,7 +160,7 @@ pub fn check_fits(lattice: &Lattice, extent: u32, phase: PhaseId, diameter: u32)
 /// `target_solid` is only used for the error message when a particle cannot be placed.
 ///
 /// ```
-/// use cempack::place::{place, ClassRequest, RsaParams};
+/// use cempack::rsa::{place, ClassRequest, RsaParams};
 /// use cempack::{Digitisation, Lattice};
 /// let req = [ClassRequest { phase: 1, diameter: 5, count: 10 }, ClassRequest { phase: 1, diameter: 1, count: 30 }];
 /// let mut rng = cempack::rng::seeded(1);
@@ -209,7 +209,7 @@ pub fn place(
 /// packed bed.
 ///
 /// ```
-/// use cempack::{Lattice, grain::Digitisation, place::*};
+/// use cempack::{Lattice, grain::Digitisation, rsa::*};
 /// let mut rng = cempack::rng::stream(1, "doc");
 /// let l = Lattice::walled_z([20, 20, 20], 1.0);
 /// let first = place(l, Digitisation::Genmic, &[ClassRequest { phase: 1, diameter: 9, count: 3 }], &RsaParams::default(), 0.0, &mut rng, &cempack::progress::Silent).unwrap();

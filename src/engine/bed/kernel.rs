@@ -4,9 +4,9 @@
 
 use super::neighbours::{listed_offset, Nb};
 use super::Bed;
+use crate::engine::random::{SLOT_TIE, SLOT_VIBRATION};
+use crate::engine::shape::{shift_bit, PairEntry, Shape, FACE_BITS, REST_BIT};
 use crate::grain::MOVES;
-use crate::pack::random::{SLOT_TIE, SLOT_VIBRATION};
-use crate::pack::shape::{shift_bit, PairEntry, Shape, FACE_BITS, REST_BIT};
 
 /// Mask of the 9 moves with the given z component.
 const fn z_moves(mz: i32) -> u32 {

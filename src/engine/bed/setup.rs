@@ -7,13 +7,13 @@ use super::kernel::{force_factor, touch_bounds, FORCE_FACTORS};
 use super::neighbours::{LIST_GAP, SWEEP_LIST_GAP};
 use super::slabs::Pace;
 use super::{Bed, Diag};
+use crate::engine::cache::PairCache;
+use crate::engine::checkpoint::{self, Checkpoint};
+use crate::engine::grid::{Grid, Lists};
+use crate::engine::random::Noise;
+use crate::engine::shape::{Shape, REST_BIT};
+use crate::engine::{BedSpec, ClassCount, GrainClass, Mode, PackParams};
 use crate::error::{Error, Result};
-use crate::pack::cache::PairCache;
-use crate::pack::checkpoint::{self, Checkpoint};
-use crate::pack::grid::{Grid, Lists};
-use crate::pack::random::Noise;
-use crate::pack::shape::{Shape, REST_BIT};
-use crate::pack::{BedSpec, ClassCount, GrainClass, Mode, PackParams};
 use rand::Rng as _;
 
 impl Bed {
@@ -22,7 +22,7 @@ impl Bed {
     /// placed ends the placement (saturation); in the other modes it is an error.
     ///
     /// ```
-    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// use cempack::engine::{Bed, BedSpec, GrainClass, PackParams};
     /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
     ///     digitisation: cempack::grain::Digitisation::Paper,
     ///     classes: vec![GrainClass { size: 3, count: 10 }] };
@@ -40,7 +40,7 @@ impl Bed {
     /// `spec.classes` is ignored. Fails when a grain crosses a wall or two overlap.
     ///
     /// ```
-    /// use cempack::pack::{Bed, BedSpec, PackParams};
+    /// use cempack::engine::{Bed, BedSpec, PackParams};
     /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
     ///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
     /// let bed = Bed::from_grains(&PackParams::default(), &spec, &[(3, [5, 5, 10]), (3, [5, 5, 17])]).unwrap();
@@ -136,7 +136,7 @@ impl Bed {
     /// the wall time the run has taken so far.
     ///
     /// ```
-    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// use cempack::engine::{Bed, BedSpec, GrainClass, PackParams};
     /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
     ///     digitisation: cempack::grain::Digitisation::Paper,
     ///     classes: vec![GrainClass { size: 3, count: 10 }] };
@@ -149,7 +149,7 @@ impl Bed {
         Checkpoint {
             format: checkpoint::FORMAT.into(),
             version: checkpoint::VERSION,
-            engine: crate::pack::engine_id(),
+            engine: crate::engine::engine_id(),
             fingerprint: checkpoint::fingerprint(&self.params, &self.spec),
             seed: self.params.seed,
             iteration: self.t,
@@ -176,7 +176,7 @@ impl Bed {
     /// class counts that differ, two grains that overlap).
     ///
     /// ```
-    /// use cempack::pack::{Bed, BedSpec, GrainClass, PackParams};
+    /// use cempack::engine::{Bed, BedSpec, GrainClass, PackParams};
     /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
     ///     digitisation: cempack::grain::Digitisation::Paper,
     ///     classes: vec![GrainClass { size: 3, count: 10 }] };
@@ -194,7 +194,7 @@ impl Bed {
     /// ```
     pub fn restore(params: &PackParams, spec: &BedSpec, ck: &Checkpoint) -> Result<Bed> {
         let bad = |m: String| Error::invalid("checkpoint", m);
-        let engine = crate::pack::engine_id();
+        let engine = crate::engine::engine_id();
         if ck.engine != engine {
             return Err(bad(format!(
                 "written by {}, this build is {engine}",

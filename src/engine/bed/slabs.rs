@@ -474,8 +474,8 @@ impl Bed {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pack::engine::paper_spec;
-    use crate::pack::PackParams;
+    use crate::engine::bed::paper_spec;
+    use crate::engine::PackParams;
 
     /// A bed on two workers whose iterations alternate between the slab schedule and
     /// the one-worker loop, as the pace may pick them, moves exactly as the bed of one

@@ -5,8 +5,8 @@
 use super::kernel::DISTURB;
 use super::neighbours::listed_offset;
 use super::{Bed, Diag, INTERACT_GAP};
-use crate::pack::grid::Lists;
-use crate::pack::shape::{separation, Shape, REST_BIT};
+use crate::engine::grid::Lists;
+use crate::engine::shape::{separation, Shape, REST_BIT};
 
 /// Iterations before an isolation test that failed is tried again.
 const RETRY: u64 = 8;

@@ -3,7 +3,7 @@
 //! from where its list was built (see [`Bed::refresh`]).
 
 use super::{Bed, INTERACT_GAP};
-use crate::pack::shape::separation;
+use crate::engine::shape::separation;
 
 /// Neighbour lists: a particle's list is rebuilt when it has moved more than this many
 /// voxels (Chebyshev) from where the list was built.
@@ -279,15 +279,15 @@ impl Bed {
     /// later contact analysis reads (no effect on results).
     #[inline(always)]
     pub(super) fn prefetch_list(&self, i: usize) {
-        crate::pack::sys::prefetch(&self.nbrs[i], 4);
+        crate::engine::sys::prefetch(&self.nbrs[i], 4);
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::pack::engine::paper_spec;
-    use crate::pack::PackParams;
+    use crate::engine::bed::paper_spec;
+    use crate::engine::PackParams;
 
     /// The neighbour lists stay symmetric through rebuilds, periodic images included (a
     /// box narrow enough that a grain meets two images of another), and every entry's

@@ -19,9 +19,9 @@ pub struct Window {
 /// below the top of the bed; when the bed is too short for that, its middle half.
 ///
 /// ```
-/// let w = cempack::pack::measure::bulk_window(200, 18.0, 2.0);
+/// let w = cempack::engine::measure::bulk_window(200, 18.0, 2.0);
 /// assert_eq!((w.z0, w.z1), (36, 164));
-/// let short = cempack::pack::measure::bulk_window(60, 18.0, 2.0);
+/// let short = cempack::engine::measure::bulk_window(60, 18.0, 2.0);
 /// assert_eq!((short.z0, short.z1), (15, 45));
 /// ```
 pub fn bulk_window(top: usize, mean_diameter: f64, floor_d: f64) -> Window {

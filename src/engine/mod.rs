@@ -27,7 +27,7 @@
 //! No two bodies ever overlap: every move is checked against exact pair tests.
 //!
 //! ```
-//! use cempack::pack::{self, BedSpec, GrainClass, PackParams};
+//! use cempack::engine::{self, BedSpec, GrainClass, PackParams};
 //! use cempack::grain::Digitisation;
 //! let spec = BedSpec {
 //!     dims: [24, 24, 60],
@@ -37,16 +37,16 @@
 //! };
 //! let mut params = PackParams::default();
 //! params.stop.max_iterations = 300;
-//! let r = pack::run(&params, &spec, &cempack::progress::Silent).unwrap();
+//! let r = engine::run(&params, &spec, &cempack::progress::Silent).unwrap();
 //! assert_eq!(r.particles.len(), 40);
 //! assert!(r.measures.packing_fraction_bulk > 0.3);
 //! ```
 
 #![allow(clippy::needless_range_loop)] // loops over the 3 axes and 6 faces read best indexed
 
+mod bed;
 mod cache;
 pub mod checkpoint;
-mod engine;
 mod grid;
 pub mod measure;
 mod random;
@@ -54,8 +54,8 @@ mod shape;
 #[allow(unsafe_code)]
 mod sys;
 
+pub use bed::{Bed, Diag, StepStats};
 pub use checkpoint::Checkpoint;
-pub use engine::{Bed, Diag, StepStats};
 pub use measure::{Measures, Window};
 
 use crate::error::{Error, Result};
@@ -90,7 +90,7 @@ impl Mode {
     /// The name used on the command line and in `bed.json`.
     ///
     /// ```
-    /// assert_eq!(cempack::pack::Mode::Gravity.name(), "gravity");
+    /// assert_eq!(cempack::engine::Mode::Gravity.name(), "gravity");
     /// ```
     pub fn name(self) -> &'static str {
         match self {
@@ -120,7 +120,7 @@ impl StopMeasure {
     /// The name used in `bed.json` and on the command line.
     ///
     /// ```
-    /// assert_eq!(cempack::pack::StopMeasure::Deep.name(), "deep");
+    /// assert_eq!(cempack::engine::StopMeasure::Deep.name(), "deep");
     /// ```
     pub fn name(self) -> &'static str {
         match self {
@@ -225,7 +225,7 @@ impl PackParams {
     /// Check the parameters.
     ///
     /// ```
-    /// let mut p = cempack::pack::PackParams::default();
+    /// let mut p = cempack::engine::PackParams::default();
     /// assert!(p.validate().is_ok());
     /// p.cof = -1.0;
     /// assert!(p.validate().is_err());
@@ -272,7 +272,7 @@ impl PackParams {
     /// Absolute gravity on a grain of diameter `d` voxels.
     ///
     /// ```
-    /// let p = cempack::pack::PackParams::default();
+    /// let p = cempack::engine::PackParams::default();
     /// assert!((p.gravity_force(18) - 8000.0).abs() < 1e-9);
     /// ```
     pub fn gravity_force(&self, d: u32) -> f64 {
@@ -320,7 +320,7 @@ impl StopReason {
     /// The name used in `bed.json`, summaries and calibration tables.
     ///
     /// ```
-    /// assert_eq!(cempack::pack::StopReason::IterationCap.name(), "iteration-cap");
+    /// assert_eq!(cempack::engine::StopReason::IterationCap.name(), "iteration-cap");
     /// ```
     pub fn name(self) -> &'static str {
         match self {
@@ -379,7 +379,7 @@ impl PackResult {
     /// Height of the bed: one above the highest body voxel.
     ///
     /// ```
-    /// # use cempack::pack::*;
+    /// # use cempack::engine::*;
     /// # let spec = BedSpec { dims: [20, 20, 30], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Paper, classes: vec![GrainClass { size: 2, count: 5 }] };
     /// # let mut p = PackParams::default(); p.mode = Mode::Rsa;
     /// let r = run(&p, &spec, &cempack::progress::Silent).unwrap();
@@ -397,7 +397,7 @@ impl PackResult {
     /// a phase image and a particle image (ids as in [`PackResult::particles`]).
     ///
     /// ```
-    /// # use cempack::pack::*;
+    /// # use cempack::engine::*;
     /// # let spec = BedSpec { dims: [20, 20, 30], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Paper, classes: vec![GrainClass { size: 2, count: 5 }] };
     /// # let mut p = PackParams::default(); p.mode = Mode::Rsa;
     /// let r = run(&p, &spec, &cempack::progress::Silent).unwrap();
@@ -450,7 +450,7 @@ pub fn run(params: &PackParams, spec: &BedSpec, progress: &dyn Progress) -> Resu
 /// beside it. A new cempack release whose engine gives the same beds keeps its tables.
 ///
 /// ```
-/// assert_eq!(cempack::pack::engine_id(), format!("cempack-engine r{}", cempack::pack::ENGINE_REVISION));
+/// assert_eq!(cempack::engine::engine_id(), format!("cempack-engine r{}", cempack::engine::ENGINE_REVISION));
 /// ```
 pub fn engine_id() -> String {
     format!("cempack-engine r{}", ENGINE_REVISION)

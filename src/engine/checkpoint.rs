@@ -23,7 +23,7 @@
 //! computed moves as the skipped one would).
 //!
 //! ```
-//! use cempack::pack::{checkpoint, Bed, BedSpec, GrainClass, PackParams};
+//! use cempack::engine::{checkpoint, Bed, BedSpec, GrainClass, PackParams};
 //! let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
 //!     digitisation: cempack::grain::Digitisation::Paper,
 //!     classes: vec![GrainClass { size: 3, count: 10 }] };
@@ -78,7 +78,7 @@ pub struct Checkpoint {
 /// JSON (the thread count is not part of it: it never changes a result).
 ///
 /// ```
-/// use cempack::pack::{checkpoint::fingerprint, BedSpec, PackParams};
+/// use cempack::engine::{checkpoint::fingerprint, BedSpec, PackParams};
 /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
 ///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
 /// let mut p = PackParams::default();
@@ -98,7 +98,7 @@ pub fn fingerprint(params: &PackParams, spec: &BedSpec) -> String {
 /// Write `ck` as JSON.
 ///
 /// ```
-/// use cempack::pack::checkpoint::{write, Checkpoint, FORMAT, VERSION};
+/// use cempack::engine::checkpoint::{write, Checkpoint, FORMAT, VERSION};
 /// let ck = Checkpoint { format: FORMAT.into(), version: VERSION, engine: "e".into(),
 ///     fingerprint: "f".into(), seed: 1, iteration: 0, moves: 0, seconds: 0.0,
 ///     grains: vec![[0, 1, 2, 3]], history: vec![] };
@@ -118,7 +118,7 @@ pub fn write<W: Write>(w: W, ck: &Checkpoint) -> Result<()> {
 ///
 /// ```
 /// let bad = br#"{"format":"something else"}"#;
-/// let e = cempack::pack::checkpoint::read(&bad[..]).unwrap_err().to_string();
+/// let e = cempack::engine::checkpoint::read(&bad[..]).unwrap_err().to_string();
 /// assert!(e.contains("format"), "{e}");
 /// ```
 pub fn read<R: Read>(r: R) -> Result<Checkpoint> {
@@ -166,7 +166,7 @@ pub struct Checkpointed {
 /// checkpoint.)
 ///
 /// ```
-/// use cempack::pack::{checkpoint, BedSpec, GrainClass, PackParams};
+/// use cempack::engine::{checkpoint, BedSpec, GrainClass, PackParams};
 /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
 ///     digitisation: cempack::grain::Digitisation::Paper,
 ///     classes: vec![GrainClass { size: 3, count: 10 }] };
@@ -234,8 +234,8 @@ pub fn run(
 /// ```
 /// let f = std::env::temp_dir().join(format!("cempack-doc-rm-{}.json", std::process::id()));
 /// std::fs::write(&f, "{}").unwrap();
-/// cempack::pack::checkpoint::remove(&f).unwrap();
-/// cempack::pack::checkpoint::remove(&f).unwrap();
+/// cempack::engine::checkpoint::remove(&f).unwrap();
+/// cempack::engine::checkpoint::remove(&f).unwrap();
 /// assert!(!f.exists());
 /// ```
 pub fn remove(file: &std::path::Path) -> Result<()> {
@@ -249,7 +249,7 @@ pub fn remove(file: &std::path::Path) -> Result<()> {
 /// too large number.
 ///
 /// ```
-/// use cempack::pack::checkpoint::interval;
+/// use cempack::engine::checkpoint::interval;
 /// assert_eq!(interval(300.0).unwrap().as_secs(), 300);
 /// assert!(interval(-1.0).is_err() && interval(1e30).is_err() && interval(f64::NAN).is_err());
 /// ```
