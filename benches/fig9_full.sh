@@ -1,10 +1,10 @@
 #!/usr/bin/env bash
 # The four widest Weibull beds of the full-size Fig. 9 study (n 1.5 and 1.2, cof 0 and
-# 0.7: 159 080 and 209 813 grains, 3.4-5.8 hours of run time each), run in pieces over sessions
-# whose work trees do not last: the checkpoints of the beds in progress and the run
-# files of the finished ones are kept, gzipped, in reports/fig9-full-state/.
+# 0.7: 159 080 and 209 813 grains, 3.4-5.8 hours of run time each), run in pieces on
+# machines that do not keep their files: the checkpoints of the beds in progress and the
+# run files of the finished ones are kept, gzipped, in reports/fig9-full-state/.
 #   cargo build --release && bash benches/fig9_full.sh run    # restore the state, go on (background it)
-#   bash benches/fig9_full.sh save                             # copy the state back (commit it)
+#   bash benches/fig9_full.sh save                             # copy the state back (into the repository)
 set -euo pipefail
 cd "$(dirname "$0")/.."
 BIN=${CEMPACK:-target/release/cempack}

@@ -55,8 +55,10 @@ fn main() {
         if rekey {
             let mut t =
                 cempack::pack_method::read_table(std::path::Path::new(&path)).expect("table");
-            t.grains_key =
-                Some(cempack::pack_method::grains_key_for(&job, m.min_diameter).expect("key"));
+            let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).expect("plan");
+            t.grains_key = Some(
+                cempack::pack_method::grains_key_for(&job, &plan, m.min_diameter).expect("key"),
+            );
             let mut text = serde_json::to_string_pretty(&t).expect("json");
             text.push('\n');
             std::fs::write(&path, text).expect("write table");
@@ -64,7 +66,8 @@ fn main() {
             continue;
         }
         let t0 = std::time::Instant::now();
-        let t = calibrate_for(&job, &m, &label, &[1, 2]).expect("calibration");
+        let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).expect("plan");
+        let t = calibrate_for(&job, &plan, &m, &label, &[1, 2]).expect("calibration");
         let mut text = serde_json::to_string_pretty(&t).expect("json");
         text.push('\n');
         std::fs::write(&path, text).expect("write table");

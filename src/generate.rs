@@ -181,19 +181,22 @@ pub struct Estimate {
 /// assert!(e.peak_bytes > 5_000_000 && e.peak_bytes < 20_000_000);
 /// ```
 pub fn estimate(job: &Job) -> Result<Estimate> {
-    let lib = GrainLibrary::new();
-    let plan = plan(job, &lib)?;
+    Ok(estimate_of(job, &plan(job, &GrainLibrary::new())?))
+}
+
+/// [`estimate`] from the job's plan, computed once by the caller.
+pub fn estimate_of(job: &Job, plan: &[PhasePlan]) -> Estimate {
     let particles: u64 = plan
         .iter()
         .flat_map(|p| &p.classes)
         .map(|c| c.count as u64)
         .sum();
     let n = job.lattice.len() as u64;
-    Ok(Estimate {
+    Estimate {
         peak_bytes: n * 5 + particles * 40 + 12_000_000,
         seconds: n as f64 * 60e-9 + particles as f64 * 0.3e-6,
         particles,
-    })
+    }
 }
 
 /// A generated microstructure.
@@ -217,8 +220,19 @@ pub struct Generated {
 /// assert!((g.placement.phases.solid_fraction() - g.solid_fraction_target).abs() < 1e-4);
 /// ```
 pub fn run(job: &Job, progress: &dyn Progress) -> Result<Generated> {
-    let lib = GrainLibrary::new();
-    let plan = plan(job, &lib)?;
+    place(job, plan(job, &GrainLibrary::new())?, progress)
+}
+
+/// Place the particles of `plan` (the job's [`plan`], computed once by the caller) by
+/// RSA.
+///
+/// ```
+/// let job = cempack::generate::example_job([30, 30, 30], 0.5);
+/// let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
+/// let g = cempack::generate::place(&job, plan, &cempack::progress::Silent).unwrap();
+/// assert!(!g.placement.particles.is_empty());
+/// ```
+pub fn place(job: &Job, plan: Vec<PhasePlan>, progress: &dyn Progress) -> Result<Generated> {
     let solid = solid_fraction_of(job)?;
     let mut requests = Vec::new();
     for p in &plan {

@@ -132,19 +132,25 @@ type PackedClass = (u32, u32, Vec<(PhaseId, usize)>);
 ///
 /// ```
 /// let job = cempack::generate::example_job([60, 60, 60], 0.3);
-/// let b = cempack::pack_method::bed_for(&job, 5, 20.0, 1).unwrap();
+/// let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
+/// let b = cempack::pack_method::bed_for(&job, &plan, 5, 20.0, 1).unwrap();
 /// assert_eq!(b.spec.dims[0], 60);
 /// assert!(b.spec.classes.iter().all(|c| c.size >= 5));
 /// assert_eq!(b.phases.len(), b.spec.classes.iter().map(|c| c.count).sum::<usize>());
 /// ```
-pub fn bed_for(job: &Job, min_diameter: u32, wall_um: f64, seed: u64) -> Result<BedPlan> {
+pub fn bed_for(
+    job: &Job,
+    plan: &[PhasePlan],
+    min_diameter: u32,
+    wall_um: f64,
+    seed: u64,
+) -> Result<BedPlan> {
     let lib = GrainLibrary::new();
-    let plan = generate::plan(job, &lib)?;
     let rule = job.digitisation;
     let [nx, ny, nz] = job.lattice.dims;
     // Packed classes: (diameter, size, per-phase counts).
     let mut packed: Vec<PackedClass> = Vec::new();
-    for p in &plan {
+    for p in plan {
         for c in p
             .classes
             .iter()
@@ -215,7 +221,7 @@ pub fn bed_for(job: &Job, min_diameter: u32, wall_um: f64, seed: u64) -> Result<
         phases,
         packed_voxels,
         margin,
-        plan,
+        plan: plan.to_vec(),
     })
 }
 
@@ -414,11 +420,17 @@ fn reachable(table: &CalibrationTable, packed_share: f64) -> [f64; 2] {
 /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
 /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: "genmic".into(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(2.0, 0.40)], grains_key: None, dims: None, min_diameter: None };
 /// let job = cempack::generate::example_job([60, 60, 60], 0.6);
-/// let (pack, why) = cempack::pack_method::choose(&job, &t, 5).unwrap();
+/// let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
+/// let (pack, why) = cempack::pack_method::choose(&job, &plan, &t, 5).unwrap();
 /// assert!(!pack && why.contains("RSA"));
 /// ```
-pub fn choose(job: &Job, table: &CalibrationTable, min_diameter: u32) -> Result<(bool, String)> {
-    let bed = bed_for(job, min_diameter, 0.0, job.seed)?;
+pub fn choose(
+    job: &Job,
+    plan: &[PhasePlan],
+    table: &CalibrationTable,
+    min_diameter: u32,
+) -> Result<(bool, String)> {
+    let bed = bed_for(job, plan, min_diameter, 0.0, job.seed)?;
     let n = job.lattice.len() as f64;
     let solid = generate::solid_fraction_of(job)?;
     let phi_c = bed.packed_voxels as f64 / n;
@@ -457,19 +469,21 @@ pub fn choose(job: &Job, table: &CalibrationTable, min_diameter: u32) -> Result<
 /// ```no_run
 /// use cempack::pack_method::{run, CofSource, PackMethod};
 /// let job = cempack::generate::example_job([60, 60, 60], 0.3);
-/// let (g, report) = run(&job, &PackMethod::new(CofSource::Fixed(0.7)), "pack".into(), &cempack::progress::Silent).unwrap();
+/// let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
+/// let (g, report) = run(&job, &plan, &PackMethod::new(CofSource::Fixed(0.7)), "pack".into(), &cempack::progress::Silent).unwrap();
 /// assert_eq!(report.rounds.len(), 1);
 /// assert!(!report.z_periodic);
 /// # let _ = g;
 /// ```
 pub fn run(
     job: &Job,
+    plan: &[PhasePlan],
     m: &PackMethod,
     method_reason: String,
     progress: &dyn Progress,
 ) -> Result<(Generated, PackReport)> {
     m.params.validate()?;
-    let bed = bed_for(job, m.min_diameter, m.wall_um, job.seed)?;
+    let bed = bed_for(job, plan, m.min_diameter, m.wall_um, job.seed)?;
     let n = job.lattice.len() as f64;
     let solid_target = generate::solid_fraction_of(job)?;
     let phi_c = bed.packed_voxels as f64 / n;
@@ -640,13 +654,15 @@ pub const CALIBRATION_SEEDS: [u64; 1] = [1];
 /// assert_eq!(&spec.dims[..2], &[60, 60]);
 /// ```
 pub fn calibration_bed(job: &Job, min_diameter: u32, wall_um: f64) -> Result<BedSpec> {
-    let probe = bed_for(job, min_diameter, wall_um, 1)?;
+    let lib = GrainLibrary::new();
+    let probe = bed_for(job, &generate::plan(job, &lib)?, min_diameter, wall_um, 1)?;
     let n = job.lattice.len() as f64;
     let share = probe.packed_voxels as f64 / n / generate::solid_fraction_of(job)?;
     let mut j = job.clone();
     j.lattice.dims[2] = j.lattice.dims[2].min(100);
     j.target = crate::mix::Target::SolidFraction((0.5 / share).min(0.95));
-    Ok(bed_for(&j, min_diameter, wall_um, 1)?.spec)
+    // Another box and target: the calibration bed has a plan of its own.
+    Ok(bed_for(&j, &generate::plan(&j, &lib)?, min_diameter, wall_um, 1)?.spec)
 }
 
 /// The grains key of the packed grains of `job`: every class of `min_diameter` and up,
@@ -658,13 +674,12 @@ pub fn calibration_bed(job: &Job, min_diameter: u32, wall_um: f64) -> Result<Bed
 /// let a = cempack::generate::example_job([60, 60, 60], 0.4);
 /// let mut b = cempack::generate::example_job([60, 60, 60], 0.3);
 /// b.lattice.dims = [80, 80, 70];
-/// let ka = cempack::pack_method::grains_key_for(&a, 5).unwrap();
+/// let plan = |j| cempack::generate::plan(j, &cempack::GrainLibrary::new()).unwrap();
+/// let ka = cempack::pack_method::grains_key_for(&a, &plan(&a), 5).unwrap();
 /// assert!(ka.starts_with("genmic 1um "));
-/// assert_eq!(ka, cempack::pack_method::grains_key_for(&b, 5).unwrap());
+/// assert_eq!(ka, cempack::pack_method::grains_key_for(&b, &plan(&b), 5).unwrap());
 /// ```
-pub fn grains_key_for(job: &Job, min_diameter: u32) -> Result<String> {
-    let lib = GrainLibrary::new();
-    let plan = generate::plan(job, &lib)?;
+pub fn grains_key_for(job: &Job, plan: &[PhasePlan], min_diameter: u32) -> Result<String> {
     let mut shares: Vec<(u32, f64)> = Vec::new();
     for (p, spec) in plan.iter().zip(&job.phases) {
         for c in p
@@ -693,13 +708,14 @@ pub fn grains_key_for(job: &Job, min_diameter: u32) -> Result<String> {
 /// ([`CALIBRATION_SEEDS`] on the fly).
 pub fn calibrate_for(
     job: &Job,
+    plan: &[PhasePlan],
     m: &PackMethod,
     grains: &str,
     seeds: &[u64],
 ) -> Result<CalibrationTable> {
     let spec = calibration_bed(job, m.min_diameter, m.wall_um)?;
     let mut t = crate::calibrate::run_grid(&m.params, &spec, &CALIBRATION_COFS, seeds, grains)?;
-    t.grains_key = Some(grains_key_for(job, m.min_diameter)?);
+    t.grains_key = Some(grains_key_for(job, plan, m.min_diameter)?);
     t.min_diameter = Some(m.min_diameter);
     Ok(t)
 }
@@ -711,12 +727,13 @@ pub fn calibrate_for(
 /// ```
 /// use cempack::pack_method::*;
 /// let job = cempack::generate::example_job([60, 60, 60], 0.4);
-/// let n = cache_name(&job, &PackMethod::new(CofSource::Fixed(0.0))).unwrap();
+/// let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
+/// let n = cache_name(&job, &plan, &PackMethod::new(CofSource::Fixed(0.0))).unwrap();
 /// assert!(n.starts_with("calibration-") && n.ends_with(".json"));
 /// ```
-pub fn cache_name(job: &Job, m: &PackMethod) -> Result<String> {
+pub fn cache_name(job: &Job, plan: &[PhasePlan], m: &PackMethod) -> Result<String> {
     use sha2::Digest;
-    let key = grains_key_for(job, m.min_diameter)?;
+    let key = grains_key_for(job, plan, m.min_diameter)?;
     // The typed settings a table records and is checked against (not the seed, the cof
     // or the thread count, which do not make another table).
     let value = serde_json::to_string(&crate::calibrate::EngineSettings::of(&m.params))
@@ -775,6 +792,7 @@ pub fn read_table(path: &std::path::Path) -> Result<CalibrationTable> {
 /// [`store_table`]).
 pub fn find_table(
     job: &Job,
+    plan: &[PhasePlan],
     m: &PackMethod,
     file: Option<&std::path::Path>,
     cache_dir: Option<&std::path::Path>,
@@ -786,14 +804,14 @@ pub fn find_table(
             .map_err(|e| Error::invalid("calibration", format!("{}: {e}", p.display())))?;
         return Ok(Some((t, TableOrigin::File(p.to_path_buf()))));
     }
-    let key = grains_key_for(job, m.min_diameter)?;
+    let key = grains_key_for(job, plan, m.min_diameter)?;
     if let Some((name, t)) = crate::calibrate::builtin_for(&key, Some(m.min_diameter)) {
         if t.check_current(job.digitisation.name()).is_ok() && t.check_settings(&m.params).is_ok() {
             return Ok(Some((t, TableOrigin::Builtin(name))));
         }
     }
     if let Some(dir) = cache_dir {
-        let p = dir.join(cache_name(job, m)?);
+        let p = dir.join(cache_name(job, plan, m)?);
         if p.exists() {
             let t = read_table(&p)?;
             if t.check_current(job.digitisation.name()).is_ok()
@@ -810,12 +828,13 @@ pub fn find_table(
 /// path.
 pub fn store_table(
     job: &Job,
+    plan: &[PhasePlan],
     m: &PackMethod,
     t: &CalibrationTable,
     cache_dir: &std::path::Path,
 ) -> Result<std::path::PathBuf> {
     std::fs::create_dir_all(cache_dir).map_err(|e| Error::io(cache_dir, e))?;
-    let p = cache_dir.join(cache_name(job, m)?);
+    let p = cache_dir.join(cache_name(job, plan, m)?);
     crate::io::atomic::write_file(&p, |w| {
         serde_json::to_writer_pretty(&mut *w, t)
             .map_err(|e| Error::invalid("calibration", e.to_string()))?;
@@ -839,7 +858,8 @@ mod tests {
         let mut threads = PackMethod::new(CofSource::Fixed(0.7));
         threads.params.threads = 2;
         threads.params.seed = 9;
-        let name = |m: &PackMethod| cache_name(&job, m).unwrap();
+        let plan = generate::plan(&job, &GrainLibrary::new()).unwrap();
+        let name = |m: &PackMethod| cache_name(&job, &plan, m).unwrap();
         assert_ne!(name(&bulk), name(&deep));
         assert_eq!(name(&bulk), name(&threads));
     }

@@ -57,6 +57,9 @@ pub struct ConvertArgs {
     /// Generator seed to record in the raw format's JSON sidecar.
     #[arg(long)]
     pub seed: Option<u64>,
+    /// Worker threads of the writers (the output is the same for any count).
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
     /// Print the image size and the estimated memory and time; do nothing else.
     #[arg(long)]
     pub dry_run: bool,
@@ -93,6 +96,7 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<()> {
         resolution: a.resolution_um,
         force: a.force,
         options,
+        threads: a.threads,
     };
     if let Some(message) = c.conflict() {
         anyhow::bail!("{message}");

@@ -58,6 +58,9 @@ pub struct Conversion {
     pub force: bool,
     /// Compression, values and seed of the output.
     pub options: ExportOptions,
+    /// Worker threads of the writers (block compression); the bytes are the same for
+    /// any count. 0 counts as 1.
+    pub threads: usize,
 }
 
 fn read_particles(path: &Path) -> Result<Vec<Particle>> {
@@ -90,8 +93,17 @@ impl Conversion {
     }
 
     /// Check the flags ([`Conversion::conflict`]) and the outputs (before anything is
-    /// read), then read the input and write the output atomically.
+    /// read), then read the input and write the output atomically, on a pool of
+    /// [`Conversion::threads`] threads of its own.
     pub fn run(&self) -> Result<()> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(self.threads.max(1))
+            .build()
+            .map_err(|e| Error::invalid("--threads", e.to_string()))?;
+        pool.install(|| self.run_here())
+    }
+
+    fn run_here(&self) -> Result<()> {
         if let Some(m) = self.conflict() {
             return Err(Error::invalid("conversion", m));
         }

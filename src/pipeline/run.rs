@@ -176,8 +176,8 @@ pub fn available_memory() -> Option<u64> {
 
 /// Refuse a job whose estimated peak memory exceeds `max-memory` (default: what the
 /// machine has available), before anything large is allocated.
-fn check_memory(o: &GenerateOptions, job: &Job) -> Result<()> {
-    let est = generate::estimate(job)?;
+fn check_memory(o: &GenerateOptions, job: &Job, plan: &[generate::PhasePlan]) -> Result<()> {
+    let est = generate::estimate_of(job, plan);
     let limit = match &o.max_memory {
         Some(s) => Some(parse_memory(s)?),
         None => available_memory(),
@@ -240,7 +240,9 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
             "needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images",
         ));
     }
-    check_memory(o, &job)?;
+    // The mix plan, computed once: every step below reads it.
+    let plan = generate::plan(&job, &crate::GrainLibrary::new())?;
+    check_memory(o, &job, &plan)?;
     // Exports are checked before the run, so a bad path fails at once.
     let formats = match &o.export {
         Some(list) => Format::parse_list(list)?,
@@ -262,8 +264,8 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     let clinker = clinker_of(o)?;
     out.check()?;
     let (mut g, method_reason, packing) = match o.method {
-        Method::Rsa => (generate::run(&job, progress)?, None, None),
-        Method::Pack | Method::Auto => pack_or_auto(o, &job, progress)?,
+        Method::Rsa => (generate::place(&job, plan, progress)?, None, None),
+        Method::Pack | Method::Auto => pack_or_auto(o, &job, plan, progress)?,
     };
     let clinker_report = match &clinker {
         Some(data) => Some(crate::clinker::distribute_with_particles(
@@ -365,6 +367,7 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
 fn pack_or_auto(
     o: &GenerateOptions,
     job: &Job,
+    plan: Vec<crate::generate::PhasePlan>,
     progress: &dyn Progress,
 ) -> Result<(Generated, Option<String>, Option<PackReport>)> {
     let mut m = pack_method(o);
@@ -377,12 +380,19 @@ fn pack_or_auto(
             ));
         }
         m.cof = CofSource::Fixed(c);
-        let (g, r) = pack_method::run(job, &m, format!("pack at the given cof {c}"), progress)?;
+        let (g, r) = pack_method::run(
+            job,
+            &plan,
+            &m,
+            format!("pack at the given cof {c}"),
+            progress,
+        )?;
         return Ok((g, Some(r.method_reason.clone()), Some(r)));
     }
     let cache = cache_dir(o);
     let (table, origin) = match pack_method::find_table(
         job,
+        &plan,
         &m,
         o.calibration.as_deref(),
         Some(&cache),
@@ -398,19 +408,20 @@ fn pack_or_auto(
             ));
             let t = pack_method::calibrate_for(
                 job,
+                &plan,
                 &m,
                 &o.psd_options().label(),
                 &pack_method::CALIBRATION_SEEDS,
             )?;
-            let p = pack_method::store_table(job, &m, &t, &cache)?;
+            let p = pack_method::store_table(job, &plan, &m, &t, &cache)?;
             (t, TableOrigin::Calibrated(p))
         }
     };
     let reason = if o.method == Method::Auto {
-        let (pack, why) = pack_method::choose(job, &table, m.min_diameter)?;
+        let (pack, why) = pack_method::choose(job, &plan, &table, m.min_diameter)?;
         if !pack {
             return Ok((
-                generate::run(job, progress)?,
+                generate::place(job, plan, progress)?,
                 Some(format!("{why} (table: {origin})")),
                 None,
             ));
@@ -420,7 +431,7 @@ fn pack_or_auto(
         format!("pack (table: {origin})")
     };
     m.cof = CofSource::Table(Box::new(table), origin.to_string());
-    let (g, r) = pack_method::run(job, &m, reason.clone(), progress)?;
+    let (g, r) = pack_method::run(job, &plan, &m, reason.clone(), progress)?;
     Ok((g, Some(reason), Some(r)))
 }
 
@@ -463,7 +474,7 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
             );
         }
     }
-    let est = generate::estimate(&job)?;
+    let est = generate::estimate_of(&job, &plan);
     let _ = writeln!(
         s,
         "{particles} particles; estimated peak memory {:.0} MB, time {:.1} s (2-core reference machine)",
@@ -473,12 +484,18 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
     if o.method != Method::Rsa && o.cof.is_none() {
         let m = pack_method(o);
         let method = format!("{:?}", o.method).to_lowercase();
-        match pack_method::find_table(&job, &m, o.calibration.as_deref(), Some(&cache_dir(o)))? {
+        match pack_method::find_table(
+            &job,
+            &plan,
+            &m,
+            o.calibration.as_deref(),
+            Some(&cache_dir(o)),
+        )? {
             Some((t, origin)) => {
                 let (lo, hi) = t.range();
                 let _ = writeln!(s, "method {method}: calibration table {origin}, packed fraction {lo:.4} to {hi:.4}");
                 if o.method == Method::Auto {
-                    let (pack, why) = pack_method::choose(&job, &t, m.min_diameter)?;
+                    let (pack, why) = pack_method::choose(&job, &plan, &t, m.min_diameter)?;
                     let _ = writeln!(s, "{} {why}", if pack { "packs:" } else { "no packing:" });
                 }
             }

@@ -26,14 +26,14 @@ use std::path::{Path, PathBuf};
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Scale {
-    /// r = 3 spheres in small boxes: a smoke test of every study (seconds).
+    /// r = 3 spheres in small boxes: a smoke test of every study.
     Tiny,
-    /// r = 9 spheres with L/d = 11, PSD beds 100x100 (10-20 minutes on 2 cores).
+    /// r = 9 spheres with L/d = 11, PSD beds 100x100.
     #[default]
     Reduced,
     /// The paper's sizes: 6000 spheres r = 9 in 400x400x2300, L/d up to 25, PSD beds
-    /// with L/d = 20, three seeds (Figs. 7, 8, 5: ~30 min on 2 cores; Fig. 9: ~40-50
-    /// CPU-hours, in pieces with --resume).
+    /// with L/d = 20, three seeds (Fig. 9 is long: run it in pieces with --resume; run
+    /// times in docs/benchmarks.md).
     Full,
 }
 
@@ -257,7 +257,8 @@ fn psd_spec(model: PsdModel, l: usize) -> Result<BedSpec> {
     job.max_diameter_um = Some((0.6 * l as f64).floor());
     job.phases[0].psd = model.to_psd(1.0, 400.0)?;
     job.target = crate::mix::Target::SolidFraction(0.5);
-    let b = crate::pack_method::bed_for(&job, 2, 0.0, 1)?;
+    let plan = crate::generate::plan(&job, &crate::GrainLibrary::new())?;
+    let b = crate::pack_method::bed_for(&job, &plan, 2, 0.0, 1)?;
     Ok(b.spec)
 }
 

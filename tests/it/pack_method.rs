@@ -422,7 +422,9 @@ threads = 2
     let o: cempack::pipeline::GenerateOptions =
         cempack::pipeline::config::from_toml(toml, Path::new("job.toml")).unwrap();
     let job = cempack::pipeline::job_of(&o, None).unwrap();
-    let name = cempack::pack_method::cache_name(&job, &cempack::pipeline::pack_method(&o)).unwrap();
+    let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
+    let name =
+        cempack::pack_method::cache_name(&job, &plan, &cempack::pipeline::pack_method(&o)).unwrap();
     let old = std::fs::read_dir(fixture("calibration-cache"))
         .unwrap()
         .next()
