@@ -1,5 +1,6 @@
 //! The `cempack` command: a thin layer over the library. Parses arguments, sets up
 //! threads and the progress bar, calls the library, prints errors and sets the exit code.
+#![deny(unsafe_code)]
 
 mod cli;
 

@@ -9,6 +9,7 @@ mod convert;
 mod distribute;
 mod estimate;
 mod generate;
+mod heap;
 mod pack;
 pub mod progress;
 pub mod psd_args;
@@ -70,6 +71,17 @@ pub fn run(matches: &clap::ArgMatches) -> anyhow::Result<()> {
         Err(e) => e.exit(),
     };
     let sub = matches.subcommand().map(|(_, m)| m).unwrap_or(matches);
+    // The heap in huge pages for the commands that run the engine (see `heap`); a
+    // config file may still pick RSA, which then only costs a little memory.
+    let engine = match &cli.command {
+        Command::Generate(a) => a.options.method != cempack::generate::Method::Rsa && !a.dry_run,
+        Command::Pack(_) | Command::Calibrate(_) | Command::Batch(_) => true,
+        Command::ReproducePaper(_) => true,
+        _ => false,
+    };
+    if engine {
+        heap::huge_pages_for_the_engine();
+    }
     match cli.command {
         Command::Generate(a) => generate::run(*a, sub),
         Command::Analyze(a) => analyze::run(a),

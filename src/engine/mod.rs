@@ -53,6 +53,7 @@ mod random;
 mod shape;
 #[allow(unsafe_code)]
 mod sys;
+pub use sys::heap_in_huge_pages;
 
 pub use bed::{Bed, Diag, StepStats};
 pub use checkpoint::Checkpoint;

@@ -72,3 +72,76 @@ pub(crate) fn huge_vec<T: Clone>(n: usize, value: T) -> Vec<T> {
     v.resize(n, value);
     v
 }
+
+/// Address space the heap grows by at a time.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+const TOP_PAD: usize = 256 << 20;
+
+/// Ask glibc to grow its main heap in steps of 256 MiB of address space (`M_TOP_PAD`;
+/// pages are only taken when touched) and advise that range for transparent huge pages:
+/// the effect of glibc's `glibc.malloc.hugetlb=1` tunable without setting it in the
+/// environment. A process-wide setting for a program that is about to run the engine
+/// on beds whose many small vectors sit on the heap (the `cempack` binary calls it for
+/// the commands that run the engine); the library never calls it. Where memory sits,
+/// never what it holds; not done with `CEMPACK_HUGE_PAGES=0`; Linux with glibc only.
+///
+/// ```
+/// cempack::engine::heap_in_huge_pages();
+/// let v = vec![1u32; 1000];
+/// assert_eq!(v.iter().sum::<u32>(), 1000);
+/// ```
+pub fn heap_in_huge_pages() {
+    if !huge_pages_wanted() {
+        return;
+    }
+    #[cfg(all(target_os = "linux", target_env = "gnu"))]
+    advise_heap();
+}
+
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn advise_heap() {
+    // SAFETY: `mallopt` sets allocator parameters and is safe to call at any time
+    // from any thread (glibc takes its arena lock); values that are out of range are
+    // refused by glibc with a return of 0 and change nothing.
+    unsafe {
+        libc::mallopt(libc::M_TOP_PAD, TOP_PAD as libc::c_int);
+        libc::mallopt(libc::M_TRIM_THRESHOLD, (2 * TOP_PAD) as libc::c_int);
+    }
+    // Small blocks (below glibc's mmap threshold, so they come from the heap) until the
+    // heap has grown once, by the new pad; then they are freed again.
+    let mut blocks = Vec::new();
+    let mut range = heap_range();
+    while blocks.len() < 64 && !matches!(range, Some((a, b)) if b - a >= TOP_PAD / 2) {
+        blocks.push(std::hint::black_box(Vec::<u8>::with_capacity(96 << 10)));
+        range = heap_range();
+    }
+    drop(blocks);
+    let Some((start, end)) = range else {
+        return;
+    };
+    const HUGE: usize = 2 << 20;
+    let (start, end) = (start.next_multiple_of(HUGE), end / HUGE * HUGE);
+    if end > start {
+        // SAFETY: `madvise(MADV_HUGEPAGE)` changes no memory, mapping contents or
+        // permissions, only the kernel's choice of page size for the range; the range
+        // is page-aligned and inside the heap mapping read from /proc/self/maps, so it
+        // touches nothing outside it; an error (no THP in the kernel) changes nothing
+        // and is ignored.
+        unsafe {
+            libc::madvise(start as *mut libc::c_void, end - start, libc::MADV_HUGEPAGE);
+        }
+    }
+}
+
+/// The `[heap]` mapping of this process (start, end), from /proc/self/maps.
+#[cfg(all(target_os = "linux", target_env = "gnu"))]
+fn heap_range() -> Option<(usize, usize)> {
+    let maps = std::fs::read_to_string("/proc/self/maps").ok()?;
+    let line = maps.lines().find(|l| l.ends_with("[heap]"))?;
+    let range = line.split_whitespace().next()?;
+    let (a, b) = range.split_once('-')?;
+    Some((
+        usize::from_str_radix(a, 16).ok()?,
+        usize::from_str_radix(b, 16).ok()?,
+    ))
+}
