@@ -4,8 +4,8 @@
 //!
 //! Prints one line per K iterations (moving, free fall, phi) with `--trace K`, then a
 //! summary line with the wall seconds of the RSA start and of the run. The engine's
-//! large tables are in transparent huge pages, as in the `cempack` binary
-//! (`CEMPACK_HUGE_PAGES=0`: not).
+//! large tables and the heap are in transparent huge pages, as in the `cempack` binary
+//! (`cempack::engine::heap_in_huge_pages`; `CEMPACK_HUGE_PAGES=0`: not).
 //!
 //! `--trace-deep K` prints every K iterations a line `deep it N bulk .. deep .. lower ..
 //! upper .. top .. h .. slabs ..`: the bulk and deep phi of [`Measures`], the solid
@@ -21,6 +21,8 @@ use cempack::grain::Digitisation;
 use std::time::Instant;
 
 fn main() {
+    // The heap in huge pages, as the `cempack` commands that run the engine have it.
+    cempack::engine::heap_in_huge_pages();
     let args: Vec<String> = std::env::args().collect();
     let get = |k: &str| {
         args.iter()

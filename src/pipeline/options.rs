@@ -158,7 +158,7 @@ pub struct GenerateOptions {
     /// Porosity (pore volume fraction) instead of --wc.
     #[cfg_attr(feature = "cli", arg(long, value_name = "P", group = "target"))]
     pub porosity: Option<f64>,
-    /// Another solid phase, NAME:FRACTION[:PSD]: volume fraction of the solids, PSD a
+    /// Another solid phase, `NAME:FRACTION[:PSD]`: volume fraction of the solids, PSD a
     /// file or built-in name (default: the cement's). Repeatable. Names: gypsum,
     /// hemihydrate, anhydrite, silica-fume, inert, slag, fly-ash, caco3, free-lime.
     #[cfg_attr(feature = "cli", arg(long, value_name = "NAME:FRACTION[:PSD]"))]

@@ -48,7 +48,7 @@ use plan::*;
 #[derive(Debug, Clone)]
 #[cfg_attr(feature = "cli", derive(clap::Args))]
 pub struct BatchOptions {
-    /// The plan (TOML): a [generate] table of base options, a [sweep] table of arrays,
+    /// The plan (TOML): a `[generate]` table of base options, a `[sweep]` table of arrays,
     /// `replicates`, the master `seed`, or `jobs = "FILE.csv"`.
     pub plan: PathBuf,
     /// Folder holding one sub-folder per job and the manifest.
