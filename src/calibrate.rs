@@ -33,6 +33,35 @@ pub struct EngineSettings {
     pub window: u64,
     /// Iteration cap.
     pub max_iterations: u64,
+    /// The compression protocol of a table made in the periodic cell.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cell: Option<CellSettings>,
+}
+
+/// The compression protocol of the periodic cell ([`crate::engine::cell::CellParams`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case")]
+pub struct CellSettings {
+    /// Iterations between two cut attempts.
+    pub cut_every: u32,
+    /// Failed cuts in a row on every axis that make the cell jammed.
+    pub patience: u32,
+    /// Solid fraction of the RSA start.
+    pub start_fraction: f64,
+}
+
+/// The id of the periodic cell's results: the engine's revision and the cell's
+/// ([`crate::engine::cell::CELL_REVISION`]).
+///
+/// ```
+/// assert!(cempack::calibrate::cell_id().starts_with("cempack-cell r"));
+/// ```
+pub fn cell_id() -> String {
+    format!(
+        "cempack-cell r{} (engine r{})",
+        crate::engine::cell::CELL_REVISION,
+        crate::engine::ENGINE_REVISION
+    )
 }
 
 impl EngineSettings {
@@ -53,6 +82,7 @@ impl EngineSettings {
             stop_on: params.stop.measure,
             window: params.stop.window,
             max_iterations: params.stop.max_iterations,
+            cell: None,
         }
     }
 
@@ -108,6 +138,7 @@ impl EngineSettings {
             stop_on,
             window: num("window", d.window as f64)? as u64,
             max_iterations: num("max-iterations", d.max_iterations as f64)? as u64,
+            cell: None,
         })
     }
 }
@@ -168,6 +199,10 @@ pub struct CalibrationTable {
     /// Smallest packed nominal diameter (voxels), for a PSD.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub min_diameter: Option<u32>,
+    /// The packing protocol: `cell` for the periodic cell; absent for the paper's walled
+    /// bed (every table before the cell).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub protocol: Option<String>,
 }
 
 /// A table as stored: schema 2, or schema 1 with the engine settings as option strings.
@@ -189,6 +224,8 @@ struct TableFile {
     dims: Option<[usize; 3]>,
     #[serde(default)]
     min_diameter: Option<u32>,
+    #[serde(default)]
+    protocol: Option<String>,
 }
 
 impl TryFrom<TableFile> for CalibrationTable {
@@ -217,6 +254,7 @@ impl TryFrom<TableFile> for CalibrationTable {
             grains_key: f.grains_key,
             dims: f.dims,
             min_diameter: f.min_diameter,
+            protocol: f.protocol,
         })
     }
 }
@@ -351,6 +389,7 @@ pub fn run_grid(
         )),
         dims: Some(spec.dims),
         min_diameter: None,
+        protocol: None,
     })
 }
 
@@ -441,10 +480,26 @@ pub fn builtin_for(
     key: &str,
     min_diameter: Option<u32>,
 ) -> Option<(&'static str, CalibrationTable)> {
+    builtin_for_protocol(key, min_diameter, false)
+}
+
+/// [`builtin_for`] among the tables of the periodic cell (`cell`) or of the bed.
+///
+/// ```
+/// let t = cempack::calibrate::builtin("mono-r9").unwrap();
+/// let key = t.grains_key.clone().unwrap();
+/// assert_eq!(cempack::calibrate::builtin_for_protocol(&key, Some(5), false).unwrap().0, "mono-r9");
+/// ```
+pub fn builtin_for_protocol(
+    key: &str,
+    min_diameter: Option<u32>,
+    cell: bool,
+) -> Option<(&'static str, CalibrationTable)> {
     BUILTIN.iter().find_map(|b| {
         let t: CalibrationTable = serde_json::from_str(b.1).ok()?;
         let same_min = t.min_diameter.is_none() || t.min_diameter == min_diameter;
-        (t.grains_key.as_deref() == Some(key) && same_min).then_some((b.0, t))
+        (t.grains_key.as_deref() == Some(key) && same_min && t.is_cell() == cell)
+            .then_some((b.0, t))
     })
 }
 
@@ -488,7 +543,7 @@ impl CalibrationTable {
     /// Refuse a table made by another engine or for another digitisation rule.
     ///
     /// ```
-    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![], grains_key: None, dims: None, min_diameter: None };
+    /// # let mut t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: cempack::calibrate::engine_id(), digitisation: "paper".into(), resolution_um: 1.0, grains: "r4".into(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![], grains_key: None, dims: None, min_diameter: None, protocol: None };
     /// assert!(t.check_current("paper").is_ok());
     /// t.engine = "cempack-engine r0".into();
     /// assert!(t.check_current("paper").unwrap_err().to_string().contains("stale"));
@@ -503,13 +558,14 @@ impl CalibrationTable {
                 ),
             ));
         }
-        if self.engine != engine_id() {
+        let current = if self.is_cell() { cell_id() } else { engine_id() };
+        if self.engine != current {
             return Err(Error::invalid(
                 "calibration",
                 format!(
                     "the table is stale: made by `{}`, this is `{}`; run `cempack calibrate` again",
                     self.engine,
-                    engine_id()
+                    current
                 ),
             ));
         }
@@ -567,11 +623,53 @@ impl CalibrationTable {
         Ok(())
     }
 
+    /// True for a table of the periodic cell (`protocol` = `cell`).
+    ///
+    /// ```
+    /// assert!(!cempack::calibrate::builtin("mono-r9").unwrap().is_cell());
+    /// ```
+    pub fn is_cell(&self) -> bool {
+        self.protocol.as_deref() == Some("cell")
+    }
+
+    /// Refuse a table made with another protocol than `cell` (true: the periodic cell)
+    /// or, for the cell, with other cell settings than `settings`.
+    ///
+    /// ```
+    /// let t = cempack::calibrate::builtin("mono-r9").unwrap();
+    /// assert!(t.check_protocol(false, None).is_ok());
+    /// assert!(t.check_protocol(true, None).unwrap_err().to_string().contains("walled bed"));
+    /// ```
+    pub fn check_protocol(&self, cell: bool, settings: Option<&CellSettings>) -> Result<()> {
+        let name = |c: bool| if c { "the periodic cell" } else { "the paper's walled bed" };
+        if self.is_cell() != cell {
+            return Err(Error::invalid(
+                "calibration",
+                format!(
+                    "the table was made in {}, this run packs in {}: use a table of {}",
+                    name(self.is_cell()),
+                    name(cell),
+                    name(cell)
+                ),
+            ));
+        }
+        if cell && self.engine_settings.cell.as_ref() != settings {
+            return Err(Error::invalid(
+                "calibration",
+                format!(
+                    "the table's cell settings {:?} are not this run's {:?}",
+                    self.engine_settings.cell, settings
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// The range of packing fractions the table spans: (loosest, densest).
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None, protocol: None };
     /// assert_eq!(t.range(), (0.52, 0.62));
     /// ```
     pub fn range(&self) -> (f64, f64) {
@@ -591,7 +689,7 @@ impl CalibrationTable {
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.630), p(0.3, 0.634), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.630), p(0.3, 0.634), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None, protocol: None };
     /// let m = t.monotone();
     /// assert_eq!(m.len(), 2);
     /// assert!((m[0].0 - 0.15).abs() < 1e-12 && (m[0].1 - 0.632).abs() < 1e-12);
@@ -627,7 +725,7 @@ impl CalibrationTable {
     ///
     /// ```
     /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(0.7, 0.55), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None };
+    /// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: String::new(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(0.7, 0.55), p(1.0, 0.52)], grains_key: None, dims: None, min_diameter: None, protocol: None };
     /// assert!((t.cof_for(0.585).unwrap() - 0.35).abs() < 1e-12);
     /// assert!(t.cof_for(0.64).unwrap_err().to_string().contains("densest"));
     /// ```

@@ -27,8 +27,9 @@ use std::path::{Path, PathBuf};
 pub enum Method {
     /// Random sequential addition in a periodic box (genmic's method).
     Rsa,
-    /// The packing engine: cof from a calibration table, a packed bed, the box cut from
-    /// its bulk (periodic in x and y, not in z), fines by RSA.
+    /// The packing engine: cof from a calibration table, every planned grain compressed
+    /// in a cell periodic in x, y and z to the box (`--protocol cell`, the default; or
+    /// the box cut from a walled bed with `--protocol bed`), fines by RSA.
     Pack,
     /// Pack when the target lies inside the calibrated range, RSA below it, an error
     /// above it (the choice and the reason go into the summary).

@@ -172,4 +172,42 @@ pub struct PackReport {
     pub z_periodic: bool,
     /// Voxels of fines added by RSA.
     pub fines_voxels: u64,
+    /// The packing protocol: `cell` (the periodic cell, `generate`'s default) or `bed`
+    /// (a box cut from the paper's walled bed).
+    #[serde(default = "bed_protocol")]
+    pub protocol: String,
+    /// The periodic cell's run (protocol `cell`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cell: Option<CellReport>,
+}
+
+fn bed_protocol() -> String {
+    "bed".into()
+}
+
+/// What the periodic cell did (the `packing.cell` key of the summary).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CellReport {
+    /// The box the RSA start filled.
+    pub start_dims: [usize; 3],
+    /// Why the last stage stopped: `target` (the box was reached) or `jammed`.
+    pub stop: String,
+    /// Iterations of the contact law in all stages.
+    pub iterations: u64,
+    /// Cuts made per axis (x, y, z).
+    pub cuts: [u32; 3],
+    /// Cut attempts that found the axis jammed, per axis.
+    pub failed_cuts: [u32; 3],
+    /// Packed fraction at which a stage jammed before the box was reached (the cof was
+    /// then lowered), per stage that jammed.
+    pub jammed_at: Vec<f64>,
+    /// Mean Moore-shell coordination of the packed grains (the paper's rule).
+    pub coordination_mean: f64,
+    /// Mean strict face-contact count.
+    pub face_contacts_mean: f64,
+    /// Global bond-order parameter Q6 of the contact network (0.575 for fcc; near 0
+    /// for a disordered packing).
+    pub q6: f64,
+    /// Cuts undone because they would have left an overlap (always 0 so far).
+    pub rejected_cuts: u32,
 }

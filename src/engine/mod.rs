@@ -46,6 +46,7 @@
 
 mod bed;
 mod cache;
+pub mod cell;
 pub mod checkpoint;
 mod grid;
 pub mod measure;

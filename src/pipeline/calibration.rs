@@ -106,5 +106,6 @@ pub fn calibrate(
         grains_key: Some(grains_key(rule, bed.resolution_um, &classes)),
         dims: Some(last.box_),
         min_diameter: Some(last.grains.min_diameter),
+        protocol: None,
     })
 }

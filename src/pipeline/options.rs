@@ -4,6 +4,7 @@
 
 use crate::error::{Error, Result};
 use crate::generate::Method;
+use crate::pack_method::Protocol;
 use crate::grain::Digitisation;
 use crate::io::vcctl::{IdScheme, VoxelOrder};
 use crate::psd::{Psd, PsdModel, PsdModelName};
@@ -188,6 +189,11 @@ pub struct GenerateOptions {
     /// target and places by RSA when the target is looser than the table's loosest bed.
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Method::Auto))]
     pub method: Method,
+    /// Where --method pack/auto packs: `cell`, a box periodic in x, y and z compressed
+    /// to the target (every planned grain whole, every phase exact), or `bed`, a box cut
+    /// from the paper's walled bed (not periodic in z; for comparisons).
+    #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Protocol::Cell))]
+    pub protocol: Protocol,
     /// With --method pack: this friction coefficient, no table and no refinement.
     #[cfg_attr(feature = "cli", arg(long, value_name = "C"))]
     pub cof: Option<f64>,
@@ -310,6 +316,7 @@ impl Default for GenerateOptions {
             resolution_um: 1.0,
             digitisation: Digitisation::Genmic,
             method: Method::Auto,
+            protocol: Protocol::Cell,
             cof: None,
             calibration: None,
             calibration_cache: None,

@@ -224,6 +224,7 @@ pub fn pack_method(o: &GenerateOptions) -> PackMethod {
     m.tolerance = o.tolerance;
     m.max_rounds = o.pack_rounds;
     m.params.threads = o.threads;
+    m.protocol = o.protocol;
     m
 }
 
@@ -337,10 +338,12 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     summary.clinker = clinker_report.map(|r| serde_json::to_value(r).unwrap_or_default());
     if let Some(p) = &packing {
         summary.method = "pack".into();
-        summary.warnings.push(format!(
-            "z is not periodic: the box was cut from z = {} to {} of a bed walled at the bottom and top (x and y are periodic)",
-            p.cut_z[0], p.cut_z[1]
-        ));
+        if !p.z_periodic {
+            summary.warnings.push(format!(
+                "z is not periodic: the box was cut from z = {} to {} of a bed walled at the bottom and top (x and y are periodic)",
+                p.cut_z[0], p.cut_z[1]
+            ));
+        }
         let miss = (summary.solid_fraction - p.solid_fraction_target).abs();
         if miss > p.tolerance && p.table.is_none() {
             summary.warnings.push(format!(
@@ -361,6 +364,21 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         summary,
         outputs: paths,
     })
+}
+
+/// What an on-the-fly calibration runs, in words.
+fn calibration_runs(m: &PackMethod, job: &Job) -> String {
+    let [x, y, z] = job.lattice.dims;
+    match m.protocol {
+        pack_method::Protocol::Cell => format!(
+            "{} cells of the job's {x}x{y}x{z} grains compressed until they jam",
+            pack_method::cell::CALIBRATION_COFS.len()
+        ),
+        pack_method::Protocol::Bed => format!(
+            "{} runs on a {x}x{y} bed",
+            pack_method::CALIBRATION_COFS.len()
+        ),
+    }
 }
 
 /// `method = pack` or `auto`: find (or make) the table, choose, pack.
@@ -400,10 +418,8 @@ fn pack_or_auto(
         Some(found) => found,
         None => {
             progress.note(&format!(
-                "no calibration table for these grains: calibrating the engine now ({} runs on a {}x{} bed; cached in {})",
-                pack_method::CALIBRATION_COFS.len(),
-                job.lattice.dims[0],
-                job.lattice.dims[1],
+                "no calibration table for these grains: calibrating the engine now ({}; cached in {})",
+                calibration_runs(&m, job),
                 cache.display()
             ));
             let t = pack_method::calibrate_for(
@@ -502,8 +518,8 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
             None => {
                 let _ = writeln!(
                     s,
-                    "method {method}: no calibration table for these grains; the run calibrates first ({} engine runs)",
-                    pack_method::CALIBRATION_COFS.len()
+                    "method {method}: no calibration table for these grains; the run calibrates first ({})",
+                    calibration_runs(&m, &job)
                 );
             }
         }

@@ -33,16 +33,16 @@ pub(super) const FORCE_FACTORS: usize = 4096;
 /// `C_E sqrt(A / 6) s_v` (Eq. 5-6) for the binned area `a` (1/6 voxel units), in this
 /// order of operations (the force is this times the Maxwell speed).
 #[inline]
-pub(super) fn force_factor(ce: f64, sv: f64, a: usize) -> f64 {
+pub(in crate::engine) fn force_factor(ce: f64, sv: f64, a: usize) -> f64 {
     ce * (a as f64 / 6.0).sqrt() * sv
 }
 
 /// Mask of all 26 moves.
-const ALL_MOVES: u32 = (1 << 26) - 1;
+pub(in crate::engine) const ALL_MOVES: u32 = (1 << 26) - 1;
 
 /// True when the mask blocks every move.
 #[inline(always)]
-fn caged(blocked: u32) -> bool {
+pub(in crate::engine) fn caged(blocked: u32) -> bool {
     blocked & ALL_MOVES == ALL_MOVES
 }
 
@@ -56,7 +56,7 @@ pub(super) const DISTURB: u32 =
     FACE_BITS[0] | FACE_BITS[1] | FACE_BITS[2] | FACE_BITS[3] | FACE_BITS[5];
 
 /// Per axis, the mask of the moves with a component along it.
-const AXIS_MOVES: [u32; 3] = axis_moves();
+pub(in crate::engine) const AXIS_MOVES: [u32; 3] = axis_moves();
 
 const fn axis_moves() -> [u32; 3] {
     let mut out = [0u32; 3];
@@ -78,7 +78,7 @@ const fn axis_moves() -> [u32; 3] {
 const INV_SQRT3: f64 = 0.577_350_269_189_625_8;
 
 /// `MOVES` as floats.
-const MOVES_F64: [[f64; 3]; 26] = {
+pub(in crate::engine) const MOVES_F64: [[f64; 3]; 26] = {
     let mut out = [[0.0; 3]; 26];
     let mut k = 0;
     while k < 26 {
@@ -89,7 +89,7 @@ const MOVES_F64: [[f64; 3]; 26] = {
 };
 
 /// `1 / |n|` of each move of `MOVES`.
-const INV_NORMS: [f64; 26] = {
+pub(in crate::engine) const INV_NORMS: [f64; 26] = {
     let mut out = [0.0; 26];
     let mut k = 0;
     while k < 26 {
@@ -220,7 +220,7 @@ pub(super) fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
 /// Keys are drawn only for exact ties. The same choice as a running comparison in move
 /// order.
 #[inline(always)]
-fn best_move(sc: &[f64; 26], eligible: u32, tie: impl Fn(usize) -> u64) -> Option<usize> {
+pub(in crate::engine) fn best_move(sc: &[f64; 26], eligible: u32, tie: impl Fn(usize) -> u64) -> Option<usize> {
     if eligible == 0 || sc[eligible.trailing_zeros() as usize].is_nan() {
         // (A NaN first eligible score stays the best of a running comparison, and is
         // not positive; later NaN scores never win. Only forces that overflow to

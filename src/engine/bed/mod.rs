@@ -17,6 +17,10 @@ mod setup;
 mod slabs;
 mod stop;
 
+pub(in crate::engine) use kernel::{
+    best_move, caged, force_factor, ALL_MOVES, AXIS_MOVES, INV_NORMS, MOVES_F64,
+};
+
 use super::cache::PairCache;
 use super::grid::{Grid, Lists};
 use super::random::{shuffle, Noise};

@@ -46,6 +46,20 @@ use crate::progress::Progress;
 use crate::rsa::{self, ClassRequest, Placement};
 use rand::seq::SliceRandom;
 
+pub mod cell;
+
+/// Where the pack method packs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+#[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
+#[serde(rename_all = "lowercase")]
+pub enum Protocol {
+    /// The periodic cell ([`cell`]): periodic in x, y and z, every planned grain.
+    #[default]
+    Cell,
+    /// A box cut from the paper's walled bed (periodic in x and y only).
+    Bed,
+}
+
 /// Where `cof` comes from.
 #[derive(Debug, Clone)]
 pub enum CofSource {
@@ -71,6 +85,10 @@ pub struct PackMethod {
     pub wall_um: f64,
     /// Engine parameters (`cof` and `seed` are set per round).
     pub params: PackParams,
+    /// The cell or the bed.
+    pub protocol: Protocol,
+    /// The cell's compression protocol (its `contact` is replaced by `params`).
+    pub cell: engine::cell::CellParams,
 }
 
 impl PackMethod {
@@ -93,6 +111,8 @@ impl PackMethod {
             max_rounds: 6,
             wall_um: 20.0,
             params,
+            protocol: Protocol::Cell,
+            cell: engine::cell::CellParams::default(),
         }
     }
 }
@@ -418,7 +438,7 @@ fn reachable(table: &CalibrationTable, packed_share: f64) -> [f64; 2] {
 ///
 /// ```
 /// # let p = |c: f64, f: f64| cempack::calibrate::CalibrationPoint::from_runs(c, &[(1, f, 6.0, 1, String::new())]);
-/// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: "genmic".into(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(2.0, 0.40)], grains_key: None, dims: None, min_diameter: None };
+/// # let t = cempack::calibrate::CalibrationTable { schema_version: 2, engine: String::new(), digitisation: "genmic".into(), resolution_um: 1.0, grains: String::new(), engine_settings: cempack::calibrate::EngineSettings::of(&Default::default()), points: vec![p(0.0, 0.62), p(2.0, 0.40)], grains_key: None, dims: None, min_diameter: None, protocol: None };
 /// let job = cempack::generate::example_job([60, 60, 60], 0.6);
 /// let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
 /// let (pack, why) = cempack::pack_method::choose(&job, &plan, &t, 5).unwrap();
@@ -482,6 +502,9 @@ pub fn run(
     method_reason: String,
     progress: &dyn Progress,
 ) -> Result<(Generated, PackReport)> {
+    if m.protocol == Protocol::Cell {
+        return cell::run(job, plan, m, method_reason, progress);
+    }
     m.params.validate()?;
     let bed = bed_for(job, plan, m.min_diameter, m.wall_um, job.seed)?;
     let n = job.lattice.len() as f64;
@@ -564,6 +587,8 @@ pub fn run(
             cut_z,
             z_periodic: false,
             fines_voxels,
+            protocol: "bed".into(),
+            cell: None,
         },
     ))
 }
@@ -713,6 +738,17 @@ pub fn calibrate_for(
     grains: &str,
     seeds: &[u64],
 ) -> Result<CalibrationTable> {
+    if m.protocol == Protocol::Cell {
+        return cell::calibrate(
+            job,
+            plan,
+            m,
+            grains,
+            &cell::CALIBRATION_COFS,
+            seeds,
+            &crate::progress::Silent,
+        );
+    }
     let spec = calibration_bed(job, m.min_diameter, m.wall_um)?;
     let mut t = crate::calibrate::run_grid(&m.params, &spec, &CALIBRATION_COFS, seeds, grains)?;
     t.grains_key = Some(grains_key_for(job, plan, m.min_diameter)?);
@@ -738,9 +774,16 @@ pub fn cache_name(job: &Job, plan: &[PhasePlan], m: &PackMethod) -> Result<Strin
     // or the thread count, which do not make another table).
     let value = serde_json::to_string(&crate::calibrate::EngineSettings::of(&m.params))
         .map_err(|e| crate::Error::invalid("calibration cache", e.to_string()))?;
+    let (id, protocol) = match m.protocol {
+        Protocol::Cell => (
+            crate::calibrate::cell_id(),
+            format!("|cell {:?} {:?}", cell::settings_of(&m.cell), job.lattice.dims),
+        ),
+        Protocol::Bed => (crate::calibrate::engine_id(), String::new()),
+    };
     let text = format!(
-        "{key}|{}|{}|{:?}|{}",
-        crate::calibrate::engine_id(),
+        "{key}|{}|{}|{:?}|{}{protocol}",
+        id,
         value,
         [
             job.lattice.dims[0],
@@ -797,16 +840,26 @@ pub fn find_table(
     file: Option<&std::path::Path>,
     cache_dir: Option<&std::path::Path>,
 ) -> Result<Option<(CalibrationTable, TableOrigin)>> {
+    let is_cell = m.protocol == Protocol::Cell;
+    let settings = is_cell.then(|| cell::settings_of(&m.cell));
+    let fits = |t: &CalibrationTable| {
+        t.check_current(job.digitisation.name()).is_ok()
+            && t.check_settings(&m.params).is_ok()
+            && t.check_protocol(is_cell, settings.as_ref()).is_ok()
+    };
     if let Some(p) = file {
         let t = read_table(p)?;
         t.check_current(job.digitisation.name())
             .and_then(|()| t.check_settings(&m.params))
+            .and_then(|()| t.check_protocol(is_cell, settings.as_ref()))
             .map_err(|e| Error::invalid("calibration", format!("{}: {e}", p.display())))?;
         return Ok(Some((t, TableOrigin::File(p.to_path_buf()))));
     }
     let key = grains_key_for(job, plan, m.min_diameter)?;
-    if let Some((name, t)) = crate::calibrate::builtin_for(&key, Some(m.min_diameter)) {
-        if t.check_current(job.digitisation.name()).is_ok() && t.check_settings(&m.params).is_ok() {
+    if let Some((name, t)) =
+        crate::calibrate::builtin_for_protocol(&key, Some(m.min_diameter), is_cell)
+    {
+        if fits(&t) {
             return Ok(Some((t, TableOrigin::Builtin(name))));
         }
     }
@@ -814,9 +867,7 @@ pub fn find_table(
         let p = dir.join(cache_name(job, plan, m)?);
         if p.exists() {
             let t = read_table(&p)?;
-            if t.check_current(job.digitisation.name()).is_ok()
-                && t.check_settings(&m.params).is_ok()
-            {
+            if fits(&t) {
                 return Ok(Some((t, TableOrigin::Cached(p))));
             }
         }

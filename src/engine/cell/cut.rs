@@ -1,0 +1,125 @@
+//! The corrugated cut: shorten the cell by one voxel along one axis without overlap.
+//!
+//! After a random translation along the axis `a` (the wrap plane is then anywhere),
+//! every grain `i` gets a shift `s_i` in {0, 1} and moves to `c - s_i` in a cell of
+//! length `L - 1`. For a pair (i, j) within reach, with `d` the offset of j from i
+//! along `a` by the image `m` (`d = c_j - c_i + m L`), the offset after the cut is
+//! `d - (s_j - s_i) - m`: the pair admits the values `x = s_j - s_i` in {-1, 0, 1}
+//! for which the bodies do not overlap at that offset (exact pair tests). The value
+//! `x = -m` keeps the offset, so it is always admitted, and the admitted values around
+//! it form the interval `[lo, hi]`. Pairs further apart than the list gap cannot
+//! close the 2 voxels a cut can take off them.
+//!
+//! The constraints `lo <= s_j - s_i <= hi` with `s` in {0, 1} are of three kinds:
+//! `s_j - s_i <= -1` forces `s_i = 1, s_j = 0`; `s_j - s_i <= 0` says a 0 at `i`
+//! makes a 0 at `j`; bounds of 1 say nothing. So the solution with the most ones is
+//! found in linear time: the grains forced to 0 and everything a 0 reaches along the
+//! second kind get 0, every other grain 1; there is none (the axis is jammed) exactly
+//! when a grain that must be 1 is reached, i.e. when a chain of touching contacts wraps
+//! around the cell along `a` (a negative cycle of the difference constraints).
+
+use super::Cell;
+use crate::engine::shape::REST_BIT;
+use rand::Rng as _;
+
+/// Try to shorten `cell` by one voxel along `axis`. Returns whether it did; on failure
+/// the grains are where they were (up to the random translation, which changes nothing
+/// in a periodic cell).
+pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
+    let l = cell.dims[axis];
+    if l - 1 < cell.least_side {
+        return false;
+    }
+    let t = cell.cut_rng.random_range(0..l);
+    for p in cell.pos.iter_mut() {
+        p[axis] = (p[axis] + t) % l;
+    }
+    cell.upos.clone_from(&cell.pos);
+    cell.rebuild();
+    let n = cell.pos.len();
+    // zero_to[i]: grains that a 0 at i forces to 0. must_one / must_zero: forced values.
+    let mut zero_to: Vec<Vec<u32>> = vec![Vec::new(); n];
+    let mut must_one = vec![false; n];
+    let mut zero = vec![false; n];
+    let mut stack: Vec<u32> = Vec::new();
+    for i in 0..n {
+        let si = cell.shape_of[i];
+        for nb in &cell.nbrs[i] {
+            let j = nb.j as usize;
+            if j < i {
+                continue;
+            }
+            let d: [i32; 3] = std::array::from_fn(|k| cell.pos[j][k] - cell.pos[i][k] + nb.shift[k]);
+            let m = (d[axis] - (cell.pos[j][axis] - cell.pos[i][axis])) / l;
+            let mut overlaps = |x: i32| -> bool {
+                let mut e = d;
+                e[axis] -= x + m;
+                cell.cache
+                    .get(si, nb.shape as usize, e)
+                    .is_some_and(|p| p.mask & REST_BIT != 0)
+            };
+            let x0 = -m;
+            let mut hi = x0;
+            while hi < 1 && !overlaps(hi + 1) {
+                hi += 1;
+            }
+            let mut lo = x0;
+            while lo > -1 && !overlaps(lo - 1) {
+                lo -= 1;
+            }
+            // Bounds of `s_j - s_i` beyond [-1, 1] say nothing: s is 0 or 1.
+            let (iu, ju) = (i as u32, j as u32);
+            match hi {
+                h if h <= -1 => {
+                    must_one[i] = true;
+                    if !zero[j] {
+                        zero[j] = true;
+                        stack.push(ju);
+                    }
+                }
+                0 => zero_to[i].push(ju),
+                _ => {}
+            }
+            match lo {
+                l if l >= 1 => {
+                    must_one[j] = true;
+                    if !zero[i] {
+                        zero[i] = true;
+                        stack.push(iu);
+                    }
+                }
+                0 => zero_to[j].push(iu),
+                _ => {}
+            }
+        }
+    }
+    while let Some(u) = stack.pop() {
+        for &v in &zero_to[u as usize] {
+            if !zero[v as usize] {
+                zero[v as usize] = true;
+                stack.push(v);
+            }
+        }
+    }
+    if (0..n).any(|i| zero[i] && must_one[i]) {
+        return false;
+    }
+    let saved = cell.pos.clone();
+    for (i, p) in cell.pos.iter_mut().enumerate() {
+        let v = p[axis] - i32::from(!zero[i]);
+        p[axis] = v.rem_euclid(l - 1);
+    }
+    cell.dims[axis] = l - 1;
+    cell.upos.clone_from(&cell.pos);
+    cell.rebuild();
+    if cell.listed_overlap() {
+        // Never seen; kept so that a cut can never leave an overlap behind.
+        cell.dims[axis] = l;
+        cell.pos = saved;
+        cell.upos.clone_from(&cell.pos);
+        cell.rebuild();
+        cell.rejected_cuts += 1;
+        return false;
+    }
+    true
+}
