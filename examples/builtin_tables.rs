@@ -4,7 +4,9 @@
 //! seeds each.
 //!
 //! `cargo run --release --example builtin_tables -- [NAME ...]` (default: all four)
-//! writes `src/tables/NAME.json`; then rebuild. Takes ~1 CPU-minute per run for the
+//! writes `src/tables/NAME.json`; then rebuild. With `--cell` the tables of the periodic
+//! cell (`src/tables/cell-NAME.json`: the job's own 100^3 grains, mono-r9 in a 200^3
+//! cell (L = 11 d), compressed until they jam, at `cell::CALIBRATION_COFS`, two seeds). Takes ~1 CPU-minute per run for the
 //! cements (14 runs each, on all cores), a few seconds per run for mono-r9.
 
 use cempack::generate::{example_job, Job};
@@ -40,6 +42,8 @@ fn main() {
     // key's spelling), no engine runs.
     let rekey = args.iter().any(|a| a == "--rekey");
     args.retain(|a| a != "--rekey");
+    let cell = args.iter().any(|a| a == "--cell");
+    args.retain(|a| a != "--cell");
     let names: Vec<String> = if args.is_empty() {
         cempack::calibrate::builtin_names()
             .iter()
@@ -48,10 +52,26 @@ fn main() {
     } else {
         args
     };
-    let m = PackMethod::new(CofSource::Fixed(0.0));
+    let names: Vec<String> = names
+        .into_iter()
+        .filter(|n| !n.starts_with("cell-"))
+        .collect();
+    let mut m = PackMethod::new(CofSource::Fixed(0.0));
+    if !cell {
+        m.protocol = cempack::pack_method::Protocol::Bed;
+    }
     for name in names {
-        let (job, label) = job(&name);
-        let path = format!("{}/src/tables/{name}.json", env!("CARGO_MANIFEST_DIR"));
+        let (mut job, label) = job(&name);
+        let file = if cell { format!("cell-{name}") } else { name.clone() };
+        if cell && name == "mono-r9" {
+            job.lattice.dims = [200, 200, 200];
+        }
+        let label = if cell {
+            label.replace("100x100 bed", &format!("{}^3 periodic cell", job.lattice.dims[0]))
+        } else {
+            label
+        };
+        let path = format!("{}/src/tables/{file}.json", env!("CARGO_MANIFEST_DIR"));
         if rekey {
             let mut t =
                 cempack::pack_method::read_table(std::path::Path::new(&path)).expect("table");

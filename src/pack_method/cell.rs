@@ -5,8 +5,8 @@
 //!    voxels and up is packed, exactly as planned: every class and phase, nothing cut,
 //!    nothing rescaled ([`cell_for`]).
 //! 2. `cof` comes from a calibration table of the cell (the packed fraction at which
-//!    the cell jams at each cof, [`calibrate`]) at the packed fraction the box needs, or
-//!    is given.
+//!    the cell jams at each cof, [`calibrate`]) at the packed fraction the box needs plus
+//!    [`AIM_DENSER`], or is given.
 //! 3. The cell is compressed from its RSA start to the box. If it jams first (the
 //!    table's cof was a little too high for this seed), the cof is lowered and the
 //!    compression goes on from where it stopped, up to `max_rounds` stages (the last at
@@ -29,6 +29,11 @@ use crate::progress::Progress;
 use crate::rsa::{self, Placement};
 use crate::summary::CellReport;
 use rand::seq::SliceRandom;
+
+/// How much denser than the box needs the first stage aims in the table: about the
+/// seed spread of the jam fraction at cof 1-3 (+-0.02-0.03 for cement140 at 100^3),
+/// so that most runs reach the box before they jam and need no lower cof.
+pub const AIM_DENSER: f64 = 0.02;
 
 /// The friction coefficients of a cell calibration (a wider grid than the bed's: the
 /// loose pastes of w/c 0.5-0.6 jam at cof 3-5).
@@ -157,8 +162,11 @@ pub fn run(
         CofSource::Table(t, name) => {
             t.check_current(job.digitisation.name())?;
             t.check_settings(&m.params)?;
+            // Aimed a little denser than the box needs (the seed spread of a jam, see
+            // `AIM_DENSER`): the cell then mostly reaches the box before it jams.
+            let (_, densest) = t.range();
             (
-                t.cof_for(phi_c)?,
+                t.cof_for((phi_c + AIM_DENSER).min(densest))?,
                 Some(name.clone()),
                 Some(reachable(t, share)),
                 true,
