@@ -62,12 +62,19 @@ fn main() {
     }
     for name in names {
         let (mut job, label) = job(&name);
-        let file = if cell { format!("cell-{name}") } else { name.clone() };
+        let file = if cell {
+            format!("cell-{name}")
+        } else {
+            name.clone()
+        };
         if cell && name == "mono-r9" {
             job.lattice.dims = [200, 200, 200];
         }
         let label = if cell {
-            label.replace("100x100 bed", &format!("{}^3 periodic cell", job.lattice.dims[0]))
+            label.replace(
+                "100x100 bed",
+                &format!("{}^3 periodic cell", job.lattice.dims[0]),
+            )
         } else {
             label
         };

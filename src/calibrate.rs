@@ -558,14 +558,17 @@ impl CalibrationTable {
                 ),
             ));
         }
-        let current = if self.is_cell() { cell_id() } else { engine_id() };
+        let current = if self.is_cell() {
+            cell_id()
+        } else {
+            engine_id()
+        };
         if self.engine != current {
             return Err(Error::invalid(
                 "calibration",
                 format!(
                     "the table is stale: made by `{}`, this is `{}`; run `cempack calibrate` again",
-                    self.engine,
-                    current
+                    self.engine, current
                 ),
             ));
         }
@@ -641,7 +644,13 @@ impl CalibrationTable {
     /// assert!(t.check_protocol(true, None).unwrap_err().to_string().contains("walled bed"));
     /// ```
     pub fn check_protocol(&self, cell: bool, settings: Option<&CellSettings>) -> Result<()> {
-        let name = |c: bool| if c { "the periodic cell" } else { "the paper's walled bed" };
+        let name = |c: bool| {
+            if c {
+                "the periodic cell"
+            } else {
+                "the paper's walled bed"
+            }
+        };
         if self.is_cell() != cell {
             return Err(Error::invalid(
                 "calibration",

@@ -236,7 +236,10 @@ pub fn run(
         .particles
         .iter()
         .zip(&cp.phases)
-        .map(|(p, &ph)| crate::particle::Particle { phase: ph, ..p.clone() })
+        .map(|(p, &ph)| crate::particle::Particle {
+            phase: ph,
+            ..p.clone()
+        })
         .collect();
     let start = Placement {
         phases: phases_img,

@@ -777,7 +777,11 @@ pub fn cache_name(job: &Job, plan: &[PhasePlan], m: &PackMethod) -> Result<Strin
     let (id, protocol) = match m.protocol {
         Protocol::Cell => (
             crate::calibrate::cell_id(),
-            format!("|cell {:?} {:?}", cell::settings_of(&m.cell), job.lattice.dims),
+            format!(
+                "|cell {:?} {:?}",
+                cell::settings_of(&m.cell),
+                job.lattice.dims
+            ),
         ),
         Protocol::Bed => (crate::calibrate::engine_id(), String::new()),
     };

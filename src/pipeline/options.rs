@@ -4,9 +4,9 @@
 
 use crate::error::{Error, Result};
 use crate::generate::Method;
-use crate::pack_method::Protocol;
 use crate::grain::Digitisation;
 use crate::io::vcctl::{IdScheme, VoxelOrder};
+use crate::pack_method::Protocol;
 use crate::psd::{Psd, PsdModel, PsdModelName};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};

@@ -3,6 +3,7 @@
 mod analysis;
 mod batch;
 mod calibrate;
+mod cell;
 mod clinker;
 mod common;
 mod export;

@@ -220,7 +220,11 @@ pub(super) fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
 /// Keys are drawn only for exact ties. The same choice as a running comparison in move
 /// order.
 #[inline(always)]
-pub(in crate::engine) fn best_move(sc: &[f64; 26], eligible: u32, tie: impl Fn(usize) -> u64) -> Option<usize> {
+pub(in crate::engine) fn best_move(
+    sc: &[f64; 26],
+    eligible: u32,
+    tie: impl Fn(usize) -> u64,
+) -> Option<usize> {
     if eligible == 0 || sc[eligible.trailing_zeros() as usize].is_nan() {
         // (A NaN first eligible score stays the best of a running comparison, and is
         // not positive; later NaN scores never win. Only forces that overflow to

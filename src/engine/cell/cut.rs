@@ -49,7 +49,8 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
             if j < i {
                 continue;
             }
-            let d: [i32; 3] = std::array::from_fn(|k| cell.pos[j][k] - cell.pos[i][k] + nb.shift[k]);
+            let d: [i32; 3] =
+                std::array::from_fn(|k| cell.pos[j][k] - cell.pos[i][k] + nb.shift[k]);
             let m = (d[axis] - (cell.pos[j][axis] - cell.pos[i][axis])) / l;
             let mut overlaps = |x: i32| -> bool {
                 let mut e = d;

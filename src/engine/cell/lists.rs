@@ -54,7 +54,9 @@ pub(super) fn build(
         l.clear();
     }
     let nc: [i32; 3] = std::array::from_fn(|k| (dims[k] / CELL_EDGE).max(1));
-    let cell_of = |k: usize, v: i32| -> i32 { (v.rem_euclid(dims[k]) as i64 * nc[k] as i64 / dims[k] as i64) as i32 };
+    let cell_of = |k: usize, v: i32| -> i32 {
+        (v.rem_euclid(dims[k]) as i64 * nc[k] as i64 / dims[k] as i64) as i32
+    };
     let ncells = (nc[0] * nc[1] * nc[2]) as usize;
     // Cells each body covers (its box widened by half the gap, rounded up).
     let half = (LIST_GAP + 1) / 2;

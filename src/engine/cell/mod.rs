@@ -201,7 +201,8 @@ impl CellResult {
         let n = self.dims.map(|v| v as i32);
         for (k, (p, s)) in self.refs.iter().enumerate() {
             for o in &self.bodies[*s] {
-                let v: [usize; 3] = std::array::from_fn(|a| (p[a] + o[a]).rem_euclid(n[a]) as usize);
+                let v: [usize; 3] =
+                    std::array::from_fn(|a| (p[a] + o[a]).rem_euclid(n[a]) as usize);
                 let i = lattice.index(v[0], v[1], v[2]);
                 img.voxels[i] = phases[k];
                 pimg.ids[i] = k as u32 + 2;
@@ -272,7 +273,10 @@ impl Cell {
             ));
         }
         if params.cut_every == 0 || params.patience == 0 {
-            return Err(Error::invalid("cut-every", "cut-every and patience must be at least 1"));
+            return Err(Error::invalid(
+                "cut-every",
+                "cut-every and patience must be at least 1",
+            ));
         }
         let mut shapes: Vec<Shape> = Vec::new();
         let mut shape_of = Vec::new();
@@ -292,7 +296,11 @@ impl Cell {
         let solid: u64 = shape_of.iter().map(|&s| shapes[s].volume as u64).sum();
         let dims = start_dims(spec.dims, solid, params.start_fraction);
         // No body may meet its own periodic image.
-        let widest = shapes.iter().map(|s| (0..3).map(|k| s.hi[k] - s.lo[k] + 1).max().unwrap_or(1)).max().unwrap_or(1);
+        let widest = shapes
+            .iter()
+            .map(|s| (0..3).map(|k| s.hi[k] - s.lo[k] + 1).max().unwrap_or(1))
+            .max()
+            .unwrap_or(1);
         let least = widest + lists::LIST_GAP + 2;
         for k in 0..3 {
             if (spec.dims[k] as i32) < least {
@@ -366,7 +374,14 @@ impl Cell {
 
     fn rebuild(&mut self) {
         let shapes = &self.cache.shapes;
-        lists::build(shapes, &self.shape_of, &self.pos, &self.upos, self.dims, &mut self.nbrs);
+        lists::build(
+            shapes,
+            &self.shape_of,
+            &self.pos,
+            &self.upos,
+            self.dims,
+            &mut self.nbrs,
+        );
         self.anchor.clone_from(&self.upos);
         self.stale = false;
     }
@@ -377,8 +392,14 @@ impl Cell {
             let s = self.shape_of[i];
             for q in 0..self.nbrs[i].len() {
                 let nb = self.nbrs[i][q];
-                let d = std::array::from_fn(|k| self.upos[nb.j as usize][k] - self.upos[i][k] + nb.shift[k]);
-                if self.cache.get(s, nb.shape as usize, d).is_some_and(|e| e.mask & REST_BIT != 0) {
+                let d = std::array::from_fn(|k| {
+                    self.upos[nb.j as usize][k] - self.upos[i][k] + nb.shift[k]
+                });
+                if self
+                    .cache
+                    .get(s, nb.shape as usize, d)
+                    .is_some_and(|e| e.mask & REST_BIT != 0)
+                {
                     return true;
                 }
             }
@@ -454,7 +475,8 @@ impl Cell {
             let m = &MOVES_F64[k];
             sc[k] = (f[0] * m[0] + f[1] * m[1] + f[2] * m[2]) * INV_NORMS[k];
         }
-        let pick = |eligible: u32| best_move(&sc, eligible, |k| noise.bits(id, SLOT_TIE + k as u32));
+        let pick =
+            |eligible: u32| best_move(&sc, eligible, |k| noise.bits(id, SLOT_TIE + k as u32));
         let mut chosen = pick(ALL_MOVES);
         if let Some(k) = chosen {
             if blocked & (1 << k) != 0 {
@@ -542,7 +564,9 @@ impl Cell {
     pub fn run(&mut self, target: Option<[usize; 3]>, progress: &dyn Progress) -> CellStop {
         let target = target.map(|d| d.map(|v| v as i32));
         let total: u64 = match target {
-            Some(t) => (0..3).map(|k| (self.start_dims[k] - t[k]).max(0) as u64).sum(),
+            Some(t) => (0..3)
+                .map(|k| (self.start_dims[k] - t[k]).max(0) as u64)
+                .sum(),
             None => 0,
         };
         loop {
@@ -557,7 +581,10 @@ impl Cell {
             let free: Vec<usize> = (0..3)
                 .filter(|&k| target.map_or(true, |t| self.dims[k] > t[k]))
                 .collect();
-            if free.iter().all(|&k| self.in_a_row[k] >= self.params.patience) {
+            if free
+                .iter()
+                .all(|&k| self.in_a_row[k] >= self.params.patience)
+            {
                 return CellStop::Jammed;
             }
             for _ in 0..self.params.cut_every {
@@ -603,7 +630,9 @@ impl Cell {
             let s = self.shape_of[i];
             let ci = shapes[s].centre;
             for nb in &self.nbrs[i] {
-                let d: [i32; 3] = std::array::from_fn(|k| self.upos[nb.j as usize][k] - self.upos[i][k] + nb.shift[k]);
+                let d: [i32; 3] = std::array::from_fn(|k| {
+                    self.upos[nb.j as usize][k] - self.upos[i][k] + nb.shift[k]
+                });
                 let e = super::shape::compute_pair(&shapes[s], &shapes[nb.shape as usize], d);
                 if e.mask != 0 {
                     moore += 1;
@@ -652,7 +681,12 @@ impl Cell {
             moves: self.moves,
             rejected_cuts: self.rejected_cuts,
             bodies,
-            refs: self.pos.iter().copied().zip(self.shape_of.iter().copied()).collect(),
+            refs: self
+                .pos
+                .iter()
+                .copied()
+                .zip(self.shape_of.iter().copied())
+                .collect(),
         }
     }
 }
@@ -689,7 +723,10 @@ fn rsa_start(
         let mut placed = false;
         for _ in 0..params.contact.rsa_tries.max(1) {
             let p: [i32; 3] = std::array::from_fn(|a| rng.random_range(0..dims[a]));
-            if body.iter().all(|o| !occupied[index([p[0] + o[0], p[1] + o[1], p[2] + o[2]])]) {
+            if body
+                .iter()
+                .all(|o| !occupied[index([p[0] + o[0], p[1] + o[1], p[2] + o[2]])])
+            {
                 for o in body {
                     occupied[index([p[0] + o[0], p[1] + o[1], p[2] + o[2]])] = true;
                 }

@@ -96,7 +96,11 @@ mod tests {
                 fcc.push([0.0, a, b]);
             }
         }
-        assert!((q6_global(&fcc) - 0.5745).abs() < 1e-3, "{}", q6_global(&fcc));
+        assert!(
+            (q6_global(&fcc) - 0.5745).abs() < 1e-3,
+            "{}",
+            q6_global(&fcc)
+        );
         let mut rng = crate::rng::seeded(3);
         use rand::Rng as _;
         let random: Vec<[f64; 3]> = (0..20_000)
