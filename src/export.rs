@@ -31,8 +31,10 @@
 //! ```
 
 mod convert;
+mod ids;
 
 pub use convert::{is_csv, Conversion};
+pub use ids::{IdConversion, IdConversionReport};
 
 use crate::error::{Error, Result};
 use crate::image::{ParticleImage, PhaseImage};

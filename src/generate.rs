@@ -265,7 +265,8 @@ pub fn place(job: &Job, plan: Vec<PhasePlan>, progress: &dyn Progress) -> Result
 /// The largest particle id disrealnew can hold (16-bit signed).
 pub const DISREALNEW_MAX_ID: u32 = 32_767;
 
-/// Build the summary of a generated microstructure (counts taken from its images).
+/// Build the summary of a generated microstructure written in VCCTL 7.0 form (counts
+/// taken from its images); [`summarize_as`] for another form.
 ///
 /// ```
 /// let job = cempack::generate::example_job([20, 20, 20], 0.5);
@@ -275,6 +276,28 @@ pub const DISREALNEW_MAX_ID: u32 = 32_767;
 /// ```
 pub fn summarize(
     g: &Generated,
+    config: serde_json::Value,
+    outputs: Vec<String>,
+    wall_seconds: f64,
+) -> Summary {
+    summarize_as(g, WriteOptions::default(), config, outputs, wall_seconds)
+}
+
+/// Build the summary of a generated microstructure written as `write` says: the
+/// largest particle id and the 16-bit id warning are those of the particle file as
+/// written ([`written_particle_image`]: renumbered in CEMHYD3D 3.0 form).
+///
+/// ```
+/// use cempack::io::vcctl::{IdScheme, WriteOptions};
+/// let job = cempack::generate::example_job([20, 20, 20], 0.5);
+/// let g = cempack::generate::run(&job, &cempack::progress::Silent).unwrap();
+/// let w = WriteOptions { ids: IdScheme::Cemhyd3d, ..Default::default() };
+/// let s = cempack::generate::summarize_as(&g, w, serde_json::json!({}), vec![], 0.0);
+/// assert!(s.max_particle_id >= 100);
+/// ```
+pub fn summarize_as(
+    g: &Generated,
+    write: WriteOptions,
     config: serde_json::Value,
     outputs: Vec<String>,
     wall_seconds: f64,
@@ -334,13 +357,20 @@ pub fn summarize(
                 .collect(),
         })
         .collect();
-    let max_id = g.placement.particles_image.max_id();
+    let max_id = written_particle_image(g, write).max_id();
     let mut warnings = Vec::new();
-    if max_id > DISREALNEW_MAX_ID {
-        warnings.push(format!(
-            "the largest particle id is {max_id}, above 32,767: disrealnew keeps particle ids in 16 bits and would \
-             overflow; pass --fines-share-id to give the one-voxel fines of each phase one id"
-        ));
+    if let Some(w) = vcctl::particle_id_warning(max_id) {
+        warnings.push(match write.ids {
+            IdScheme::Vcctl => {
+                format!(
+                    "{w}; pass --fines-share-id to give the one-voxel fines of each phase one id"
+                )
+            }
+            IdScheme::Cemhyd3d => format!(
+                "{w}; the one-voxel fines are already id 0 in CEMHYD3D form, so only fewer \
+                 multi-voxel particles lower it"
+            ),
+        });
     }
     for p in g.plan.iter().filter(|p| p.folded_fraction > 0.0) {
         warnings.push(format!(
@@ -449,11 +479,25 @@ impl OutputSpec {
     }
 }
 
-/// The particle image as written: CEMHYD3D numbering when asked for.
-fn pimg_for(g: &Generated, write: WriteOptions) -> Result<std::borrow::Cow<'_, ParticleImage>> {
+/// The particle image as `write` writes it: as placed in VCCTL 7.0 form; in CEMHYD3D
+/// 3.0 form the one-voxel fines are 0 and the other particles numbered from 100
+/// ([`vcctl::cemhyd3d_particle_ids`]).
+///
+/// ```
+/// use cempack::io::vcctl::{IdScheme, WriteOptions};
+/// let job = cempack::generate::example_job([20, 20, 20], 0.5);
+/// let g = cempack::generate::run(&job, &cempack::progress::Silent).unwrap();
+/// let w = WriteOptions { ids: IdScheme::Cemhyd3d, ..Default::default() };
+/// let p = cempack::generate::written_particle_image(&g, w);
+/// assert!(p.ids.iter().all(|&id| id == 0 || id >= 100));
+/// ```
+pub fn written_particle_image(
+    g: &Generated,
+    write: WriteOptions,
+) -> std::borrow::Cow<'_, ParticleImage> {
     let pimg = &g.placement.particles_image;
     if write.ids != IdScheme::Cemhyd3d {
-        return Ok(std::borrow::Cow::Borrowed(pimg));
+        return std::borrow::Cow::Borrowed(pimg);
     }
     let mut fine = vec![false; pimg.max_id() as usize + 1];
     for p in &g.placement.particles {
@@ -461,17 +505,14 @@ fn pimg_for(g: &Generated, write: WriteOptions) -> Result<std::borrow::Cow<'_, P
             fine[p.id as usize] = true;
         }
     }
-    Ok(std::borrow::Cow::Owned(vcctl::cemhyd3d_particle_ids(
-        pimg,
-        |id| fine[id as usize],
-    )?))
+    std::borrow::Cow::Owned(vcctl::cemhyd3d_particle_ids(pimg, |id| fine[id as usize]))
 }
 
 /// Write the images and the particle list (each atomically); with `threads > 1` the
 /// two images are written concurrently (same bytes either way). Returns the paths.
 pub fn write_images(g: &Generated, out: &OutputSpec, threads: usize) -> Result<Vec<PathBuf>> {
     let [img_p, pimg_p, csv_p, _] = out.paths();
-    let pimg = pimg_for(g, out.write)?;
+    let pimg = written_particle_image(g, out.write);
     let write_img = |img: &PhaseImage| {
         crate::io::atomic::write_file(&img_p, |w| vcctl::write_img(w, img, out.write))
     };

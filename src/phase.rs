@@ -161,7 +161,7 @@ pub const TABLE: &[PhaseInfo] = &[
         key: "fly-ash",
         vcctl_name: "FLYASH",
         density: 2.77,
-        cemhyd3d: Some(30),
+        cemhyd3d: None,
     },
     PhaseInfo {
         id: CACO3,
@@ -216,23 +216,178 @@ pub fn by_name(name: &str) -> Option<&'static PhaseInfo> {
         })
 }
 
-/// The CEMHYD3D 3.0 id of a VCCTL id, if CEMHYD3D 3.0 has the phase.
+/// The VCCTL 7.0 phases that have a native CEMHYD3D 3.0 id, as `(VCCTL id, CEMHYD3D id,
+/// name)`: the two numberings of `vcctl.h` and CEMHYD3D 3.0 matched by phase
+/// (`formats/phases.md`). The fresh phases of [`TABLE`] first, then the hydration
+/// products a converted image may hold. Silica fume is CEMHYD3D's `POZZ`.
+///
+/// Every other VCCTL phase has no CEMHYD3D 3.0 id: K2SO4, NA2SO4, AMSIL, FAC3A, FLYASH,
+/// BRUCITE, MS, FREELIME, OC3A and the diffusing species. (CEMHYD3D's own generator
+/// writes fly ash as 30, but CEMHYD3D's ids 30 and up are diffusing species.)
+///
+/// ```
+/// use cempack::phase::CEMHYD3D_IDS;
+/// assert!(CEMHYD3D_IDS.iter().any(|&(v, c, _)| v == 7 && c == 5));
+/// assert!(!CEMHYD3D_IDS.iter().any(|&(v, _, _)| v == cempack::phase::FLYASH));
+/// ```
+pub const CEMHYD3D_IDS: &[(PhaseId, u8, &str)] = &[
+    (POROSITY, 0, "POROSITY"),
+    (C3S, 1, "C3S"),
+    (C2S, 2, "C2S"),
+    (C3A, 3, "C3A"),
+    (C4AF, 4, "C4AF"),
+    (GYPSUM, 5, "GYPSUM"),
+    (HEMIHYD, 6, "HEMIHYD"),
+    (ANHYDRITE, 7, "ANHYDRITE"),
+    (SFUME, 8, "SFUME"),
+    (INERT, 9, "INERT"),
+    (SLAG, 10, "SLAG"),
+    (INERTAGG, 28, "INERTAGG"),
+    (CACO3, 26, "CACO3"),
+    (14, 11, "ASG"),
+    (15, 12, "CAS2"),
+    (19, 13, "CH"),
+    (20, 14, "CSH"),
+    (21, 15, "C3AH6"),
+    (22, 16, "ETTR"),
+    (23, 17, "ETTRC4AF"),
+    (24, 18, "AFM"),
+    (25, 19, "FH3"),
+    (26, 20, "POZZCSH"),
+    (27, 21, "SLAGCSH"),
+    (28, 22, "CACL2"),
+    (29, 23, "FRIEDEL"),
+    (30, 24, "STRAT"),
+    (31, 25, "GYPSUMS"),
+    (32, 29, "ABSGYP"),
+    (34, 27, "AFMC"),
+];
+
+/// The names of VCCTL 7.0 ids 0 to 38 as in `vcctl.h`.
+const VCCTL_NAMES: [&str; 39] = [
+    "POROSITY",
+    "C3S",
+    "C2S",
+    "C3A",
+    "C4AF",
+    "K2SO4",
+    "NA2SO4",
+    "GYPSUM",
+    "HEMIHYD",
+    "ANHYDRITE",
+    "SFUME",
+    "INERT",
+    "SLAG",
+    "INERTAGG",
+    "ASG",
+    "CAS2",
+    "AMSIL",
+    "FAC3A",
+    "FLYASH",
+    "CH",
+    "CSH",
+    "C3AH6",
+    "ETTR",
+    "ETTRC4AF",
+    "AFM",
+    "FH3",
+    "POZZCSH",
+    "SLAGCSH",
+    "CACL2",
+    "FRIEDEL",
+    "STRAT",
+    "GYPSUMS",
+    "ABSGYP",
+    "CACO3",
+    "AFMC",
+    "BRUCITE",
+    "MS",
+    "FREELIME",
+    "OC3A",
+];
+
+/// The CEMHYD3D 3.0 id of a VCCTL id, if CEMHYD3D 3.0 has a native id for the phase
+/// ([`CEMHYD3D_IDS`]).
 ///
 /// ```
 /// assert_eq!(cempack::phase::to_cemhyd3d(7), Some(5));
 /// assert_eq!(cempack::phase::to_cemhyd3d(5), None);
+/// assert_eq!(cempack::phase::to_cemhyd3d(cempack::phase::FLYASH), None);
 /// ```
 pub fn to_cemhyd3d(id: PhaseId) -> Option<u8> {
-    info(id).and_then(|p| p.cemhyd3d)
+    CEMHYD3D_IDS.iter().find(|p| p.0 == id).map(|p| p.1)
 }
 
 /// The VCCTL id of a CEMHYD3D 3.0 id (inverse of [`to_cemhyd3d`]).
 ///
 /// ```
 /// assert_eq!(cempack::phase::from_cemhyd3d(5), Some(7));
+/// assert_eq!(cempack::phase::from_cemhyd3d(30), None);
 /// ```
 pub fn from_cemhyd3d(id: u8) -> Option<PhaseId> {
-    TABLE.iter().find(|p| p.cemhyd3d == Some(id)).map(|p| p.id)
+    CEMHYD3D_IDS.iter().find(|p| p.1 == id).map(|p| p.0)
+}
+
+/// The phases CEMHYD3D 3.0 accepts, for messages: the fresh phases by their `--phase`
+/// keys, then the hydration products by their VCCTL names.
+///
+/// ```
+/// let s = cempack::phase::cemhyd3d_accepted();
+/// assert!(s.starts_with("pore, cement (C3S), c2s, c3a, c4af, gypsum"));
+/// assert!(!s.contains("fly-ash"));
+/// ```
+pub fn cemhyd3d_accepted() -> String {
+    let fresh: Vec<String> = TABLE
+        .iter()
+        .filter(|p| to_cemhyd3d(p.id).is_some())
+        .map(|p| match p.id {
+            C3S => "cement (C3S)".to_string(),
+            _ => p.key.to_string(),
+        })
+        .collect();
+    let products: Vec<&str> = CEMHYD3D_IDS
+        .iter()
+        .filter(|p| info(p.0).is_none())
+        .map(|p| p.2)
+        .collect();
+    format!(
+        "{} (and, in a converted image, the hydration products {})",
+        fresh.join(", "),
+        products.join(", ")
+    )
+}
+
+/// Why a phase cannot be written in CEMHYD3D 3.0 form: names the phase and says which
+/// phases CEMHYD3D 3.0 accepts. `None` when the phase has a CEMHYD3D 3.0 id.
+///
+/// ```
+/// let m = cempack::phase::cemhyd3d_refusal(cempack::phase::FLYASH).unwrap();
+/// assert!(m.starts_with("fly-ash (FLYASH, VCCTL id 18) has no CEMHYD3D 3.0 id"));
+/// assert!(cempack::phase::cemhyd3d_refusal(7).is_none());
+/// ```
+pub fn cemhyd3d_refusal(id: PhaseId) -> Option<String> {
+    if to_cemhyd3d(id).is_some() {
+        return None;
+    }
+    let vcctl = VCCTL_NAMES
+        .get(id as usize)
+        .map(|s| s.to_string())
+        .unwrap_or_else(|| name(id));
+    let shown = match info(id) {
+        Some(p) => format!("{} ({vcctl}, VCCTL id {id})", p.key),
+        None => format!("{vcctl} (VCCTL id {id})"),
+    };
+    let why = if id == FLYASH {
+        ": CEMHYD3D's generator writes fly ash as 30, but its ids 30 and up are diffusing \
+         species, so its disrealnew would not read the voxels as fly ash"
+    } else {
+        ""
+    };
+    Some(format!(
+        "{shown} has no CEMHYD3D 3.0 id{why}. CEMHYD3D 3.0 accepts {}; VCCTL's own disrealnew \
+         reads the VCCTL 7.0 form (--ids vcctl, the default)",
+        cemhyd3d_accepted()
+    ))
 }
 
 /// Display name of an id: the VCCTL name when known, else `phase<id>`.

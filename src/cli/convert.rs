@@ -1,9 +1,11 @@
 //! `cempack convert IN OUT`: export an image (or a particle list) for viewers and
-//! lattice-Boltzmann codes ([`cempack::export::Conversion`]).
+//! lattice-Boltzmann codes ([`cempack::export::Conversion`]), or, with `--to`, an
+//! `.img`/`.pimg` pair between the VCCTL 7.0 and CEMHYD3D 3.0 forms
+//! ([`cempack::export::IdConversion`]).
 use anyhow::Context;
 use cempack::analysis::estimate::ImageEstimate;
-use cempack::export::{is_csv, Conversion, ExportOptions, Format, VoxelValues};
-use cempack::io::vcctl::VoxelOrder;
+use cempack::export::{is_csv, Conversion, ExportOptions, Format, IdConversion, VoxelValues};
+use cempack::io::vcctl::{IdScheme, VoxelOrder};
 use clap::Args;
 use std::path::PathBuf;
 
@@ -15,13 +17,23 @@ pub struct ConvertArgs {
     #[arg(value_name = "IN")]
     pub input: PathBuf,
     /// Output file; the format comes from its extension (.vti .vtk .raw .raw.gz .mhd .npy
-    /// .tif .tiff .vtp) unless --format is given.
+    /// .tif .tiff .vtp) unless --format is given. With --to, the phase image (.img); the
+    /// particle image goes beside it as .pimg.
     #[arg(value_name = "OUT")]
     pub output: PathBuf,
+    /// Convert the .img/.pimg pair to another numbering instead of exporting:
+    /// `cemhyd3d` from a VCCTL image (CEMHYD3D 3.0 phase ids, no header, 100^3 only,
+    /// one-voxel fines 0, particles from 100; a phase CEMHYD3D 3.0 has no id for is an
+    /// error), `vcctl` from a headerless CEMHYD3D 3.0 pair (VCCTL 7.0 header and ids,
+    /// particles from 2, each fine its own id). The particle image read is --pimg, or
+    /// IN with .pimg.
+    #[arg(long, value_name = "FORM", conflicts_with_all = ["format", "particles", "mask", "solid", "no_compress", "gzip", "seed"])]
+    pub to: Option<IdScheme>,
     /// The output format: vti, vtk, raw (= mhd), npy, tiff, vtp.
     #[arg(long, value_name = "F")]
     pub format: Option<String>,
-    /// Particle image (.pimg) whose ids go into a `particle` array (.vti, .vtk).
+    /// Particle image (.pimg) whose ids go into a `particle` array (.vti, .vtk); with
+    /// --to, the particle image converted (default: IN with .pimg).
     #[arg(long, value_name = "P")]
     pub pimg: Option<PathBuf>,
     /// Particle list (.particles.csv) for a .vtp output from an .img input (its
@@ -47,11 +59,12 @@ pub struct ConvertArgs {
     /// Replace existing output files.
     #[arg(long)]
     pub force: bool,
-    /// Voxel order of IN when its header does not tell: z-fastest or x-fastest.
+    /// Voxel order of IN when its header does not tell: z-fastest or x-fastest (with
+    /// --to vcctl the default is z-fastest, the order CEMHYD3D's hydration program reads).
     #[arg(long, value_name = "ORDER")]
     pub order: Option<String>,
-    /// Micrometres per voxel for a particle-list input (default 1.0; `--resolution` is
-    /// the former name of this flag).
+    /// Micrometres per voxel for a particle-list input, or for the header --to vcctl
+    /// writes (default 1.0; `--resolution` is the former name of this flag).
     #[arg(long, alias = "resolution", value_name = "UM")]
     pub resolution_um: Option<f64>,
     /// Generator seed to record in the raw format's JSON sidecar.
@@ -69,6 +82,28 @@ pub fn run(a: ConvertArgs) -> anyhow::Result<()> {
     if a.dry_run && !is_csv(&a.input) {
         let estimate = ImageEstimate::convert(&a.input, a.pimg.is_some());
         return super::estimate::image_dry_run(estimate);
+    }
+    if let Some(to) = a.to {
+        let order = match a.order.as_deref() {
+            Some(o) => Some(VoxelOrder::parse(o).with_context(|| {
+                format!("invalid --order `{o}`: expected z-fastest or x-fastest")
+            })?),
+            None => None,
+        };
+        let c = IdConversion {
+            input: a.input,
+            pimg: a.pimg,
+            output: a.output,
+            to,
+            order,
+            resolution: a.resolution_um,
+            force: a.force,
+        };
+        let report = c.run()?;
+        for w in &report.warnings {
+            eprintln!("warning: {w}");
+        }
+        return Ok(());
     }
     let format = match &a.format {
         Some(f) => Format::parse(f)?,

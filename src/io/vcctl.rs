@@ -208,7 +208,8 @@ fn write_values<W: Write>(
 /// Write a phase image.
 ///
 /// With [`IdScheme::Cemhyd3d`] phase ids are mapped to CEMHYD3D 3.0's numbering and a
-/// phase CEMHYD3D does not know is an error.
+/// phase with no native CEMHYD3D 3.0 id is an error naming the phase
+/// ([`phase::cemhyd3d_refusal`]).
 ///
 /// ```
 /// use cempack::io::vcctl::{write_img, WriteOptions};
@@ -221,28 +222,40 @@ fn write_values<W: Write>(
 /// ```
 pub fn write_img<W: Write>(w: &mut W, img: &PhaseImage, opts: WriteOptions) -> Result<()> {
     if opts.ids == IdScheme::Cemhyd3d {
-        let mut map = [None; 256];
+        check_cemhyd3d_phases(img)?;
+        let mut map = [0u8; 256];
         for (id, slot) in map.iter_mut().enumerate() {
-            *slot = phase::to_cemhyd3d(id as u8);
-        }
-        let counts = img.counts();
-        for (id, &n) in counts.iter().enumerate() {
-            if n > 0 && map[id].is_none() {
-                return Err(Error::invalid(
-                    "ids",
-                    format!(
-                        "phase {} ({}) has no CEMHYD3D 3.0 id; {n} voxels hold it",
-                        id,
-                        phase::name(id as u8)
-                    ),
-                ));
-            }
+            *slot = phase::to_cemhyd3d(id as u8).unwrap_or(0);
         }
         return write_values(w, &img.lattice, opts, |i| {
-            map[img.voxels[i] as usize].unwrap_or(0) as u32
+            map[img.voxels[i] as usize] as u32
         });
     }
     write_values(w, &img.lattice, opts, |i| img.voxels[i] as u32)
+}
+
+/// Check that every phase of `img` has a CEMHYD3D 3.0 id: the error names the first
+/// phase that has none, its voxel count, and the phases CEMHYD3D 3.0 accepts.
+///
+/// ```
+/// let mut img = cempack::PhaseImage::pore(cempack::Lattice::periodic([1, 1, 2], 1.0));
+/// img.voxels[1] = cempack::phase::FLYASH;
+/// let e = cempack::io::vcctl::check_cemhyd3d_phases(&img).unwrap_err();
+/// assert!(e.to_string().contains("fly-ash (FLYASH, VCCTL id 18)"));
+/// ```
+pub fn check_cemhyd3d_phases(img: &PhaseImage) -> Result<()> {
+    for (id, &n) in img.counts().iter().enumerate() {
+        if n == 0 {
+            continue;
+        }
+        if let Some(why) = phase::cemhyd3d_refusal(id as u8) {
+            return Err(Error::invalid(
+                "ids",
+                format!("{n} voxels of the image hold {why}"),
+            ));
+        }
+    }
+    Ok(())
 }
 
 /// Write a particle image (ids as stored; for CEMHYD3D renumber first with
@@ -262,18 +275,15 @@ pub fn write_pimg<W: Write>(w: &mut W, pimg: &ParticleImage, opts: WriteOptions)
 
 /// Renumber a particle image for CEMHYD3D 3.0: one-voxel fines (where `is_fine(id)`)
 /// become 0, multi-voxel particles are numbered from 100 in order of their current id.
-/// Fails when the largest id would exceed 32,767 (CEMHYD3D keeps ids in 16 bits).
+/// The largest id may exceed 32,767: [`particle_id_warning`] says what that does.
 ///
 /// ```
 /// let mut p = cempack::ParticleImage::empty(cempack::Lattice::periodic([1, 1, 3], 1.0));
 /// p.ids = vec![2, 3, 0];
-/// let q = cempack::io::vcctl::cemhyd3d_particle_ids(&p, |id| id == 3).unwrap();
+/// let q = cempack::io::vcctl::cemhyd3d_particle_ids(&p, |id| id == 3);
 /// assert_eq!(q.ids, vec![100, 0, 0]);
 /// ```
-pub fn cemhyd3d_particle_ids(
-    pimg: &ParticleImage,
-    is_fine: impl Fn(u32) -> bool,
-) -> Result<ParticleImage> {
+pub fn cemhyd3d_particle_ids(pimg: &ParticleImage, is_fine: impl Fn(u32) -> bool) -> ParticleImage {
     let max = pimg.max_id() as usize;
     let mut map = vec![0u32; max + 1];
     let mut next = 100u32;
@@ -287,20 +297,168 @@ pub fn cemhyd3d_particle_ids(
             next += 1;
         }
     }
-    if next - 1 > 32_767 {
-        return Err(Error::invalid(
-            "ids",
-            format!(
-                "{} multi-voxel particles need ids up to {}; CEMHYD3D 3.0 keeps particle ids in 16 bits (at most 32,767)",
-                next - 100,
-                next - 1
-            ),
-        ));
-    }
-    Ok(ParticleImage {
+    ParticleImage {
         lattice: pimg.lattice,
         ids: pimg.ids.iter().map(|&id| map[id as usize]).collect(),
+    }
+}
+
+/// Flags by particle id: `true` for the ids that hold exactly one voxel (the one-voxel
+/// fines of a particle image that has no particle list beside it).
+///
+/// ```
+/// let mut p = cempack::ParticleImage::empty(cempack::Lattice::periodic([1, 1, 4], 1.0));
+/// p.ids = vec![2, 2, 3, 0];
+/// assert_eq!(cempack::io::vcctl::one_voxel_ids(&p), vec![false, false, false, true]);
+/// ```
+pub fn one_voxel_ids(pimg: &ParticleImage) -> Vec<bool> {
+    let mut n = vec![0u32; pimg.max_id() as usize + 1];
+    for &id in &pimg.ids {
+        n[id as usize] = n[id as usize].saturating_add(1);
+    }
+    let mut flags: Vec<bool> = n.iter().map(|&c| c == 1).collect();
+    flags[0] = false;
+    flags
+}
+
+/// The largest particle id both `disrealnew`s hold.
+pub const MAX_SHORT_ID: u32 = 32_767;
+
+/// The warning for a particle file whose largest id, as written, is `max_written_id`:
+/// `None` up to 32,767.
+///
+/// ```
+/// use cempack::io::vcctl::particle_id_warning;
+/// assert!(particle_id_warning(32_767).is_none());
+/// assert!(particle_id_warning(32_768).unwrap().contains("16-bit `short`"));
+/// ```
+pub fn particle_id_warning(max_written_id: u32) -> Option<String> {
+    (max_written_id > MAX_SHORT_ID).then(|| {
+        format!(
+            "the largest particle id written is {max_written_id}, above 32,767: CEMHYD3D's \
+             `disrealnew` and VCCTL's own `disrealnew` read particle ids into a 16-bit \
+             `short`; ids above 32,767 wrap to negative values, which keeps dissolution and \
+             the set point intact but drops those particles from the per-particle hydration \
+             report"
+        )
     })
+}
+
+/// The warning for an image written in CEMHYD3D 3.0 form whose cement has no clinker
+/// phases: voxel counts by VCCTL id (as [`PhaseImage::counts`]) with cement (id 1) and
+/// no C2S, C3A or C4AF. `None` otherwise.
+///
+/// ```
+/// let mut counts = vec![0u64; 256];
+/// counts[1] = 10;
+/// assert!(cempack::io::vcctl::all_c3s_warning(&counts).unwrap().contains("as C3S"));
+/// counts[2] = 3;
+/// assert!(cempack::io::vcctl::all_c3s_warning(&counts).is_none());
+/// ```
+pub fn all_c3s_warning(counts: &[u64]) -> Option<String> {
+    let n = |id: phase::PhaseId| counts.get(id as usize).copied().unwrap_or(0);
+    let clinker = n(phase::C2S) + n(phase::C3A) + n(phase::C4AF);
+    (n(phase::C3S) > 0 && clinker == 0).then(|| {
+        format!(
+            "all cement is written as C3S: the image holds {} cement voxels (id 1) and no \
+             C2S, C3A or C4AF, so CEMHYD3D 3.0 reads all of its cement as C3S",
+            n(phase::C3S)
+        )
+    })
+}
+
+/// The warning for a CEMHYD3D 3.0 form written at `resolution_um` other than 1.0: the
+/// headerless form does not record it.
+///
+/// ```
+/// assert!(cempack::io::vcctl::cemhyd3d_resolution_warning(1.0).is_none());
+/// assert!(cempack::io::vcctl::cemhyd3d_resolution_warning(0.5).unwrap().contains("0.50 um"));
+/// ```
+pub fn cemhyd3d_resolution_warning(resolution_um: f64) -> Option<String> {
+    (format!("{resolution_um:4.2}") != "1.00").then(|| {
+        format!(
+            "the image is at {resolution_um:.2} um per voxel, but the CEMHYD3D 3.0 form has no \
+             header to record it (cempack reads a headerless file as 1.00 um per voxel)"
+        )
+    })
+}
+
+/// A CEMHYD3D 3.0 image and particle file (phase ids as read, headerless) in VCCTL 7.0
+/// form: phase ids mapped back ([`phase::from_cemhyd3d`]), particles renumbered from 2
+/// in the order of their CEMHYD3D ids, then every solid voxel of id 0 (a one-voxel fine
+/// in CEMHYD3D form) its own id, in the order of the voxels' linear index (z fastest).
+/// An id with no VCCTL phase is an error (`Error::Parse` on line 0; name the file with
+/// [`Error::in_file`]).
+///
+/// ```
+/// let l = cempack::Lattice::periodic([1, 1, 4], 1.0);
+/// let img = cempack::PhaseImage { lattice: l, voxels: vec![5, 1, 1, 0] };
+/// let pimg = cempack::ParticleImage { lattice: l, ids: vec![0, 100, 100, 0] };
+/// let (v, p) = cempack::io::vcctl::from_cemhyd3d_form(&img, &pimg).unwrap();
+/// assert_eq!(v.voxels, vec![7, 1, 1, 0]);
+/// assert_eq!(p.ids, vec![3, 2, 2, 0]);
+/// ```
+pub fn from_cemhyd3d_form(
+    img: &PhaseImage,
+    pimg: &ParticleImage,
+) -> Result<(PhaseImage, ParticleImage)> {
+    let counts = img.counts();
+    let mut map = [0u8; 256];
+    for (id, &n) in counts.iter().enumerate() {
+        if n == 0 {
+            continue;
+        }
+        map[id] = phase::from_cemhyd3d(id as u8).ok_or_else(|| {
+            Error::parse(
+                0,
+                "phase id",
+                format!(
+                    "{id} is not a CEMHYD3D 3.0 id cempack maps to a VCCTL phase ({n} voxels hold it); \
+                     the ids it maps are those of {}",
+                    phase::cemhyd3d_accepted()
+                ),
+            )
+        })?;
+    }
+    let voxels: Vec<u8> = img.voxels.iter().map(|&v| map[v as usize]).collect();
+    let max = pimg.max_id() as usize;
+    let mut present = vec![false; max + 1];
+    for &id in &pimg.ids {
+        present[id as usize] = true;
+    }
+    let mut renumber = vec![0u32; max + 1];
+    let mut next = 2u32;
+    for id in 1..=max {
+        if present[id] {
+            renumber[id] = next;
+            next += 1;
+        }
+    }
+    let ids = pimg
+        .ids
+        .iter()
+        .zip(&voxels)
+        .map(|(&id, &v)| {
+            if id != 0 {
+                renumber[id as usize]
+            } else if v != phase::POROSITY {
+                next += 1;
+                next - 1
+            } else {
+                0
+            }
+        })
+        .collect();
+    Ok((
+        PhaseImage {
+            lattice: img.lattice,
+            voxels,
+        },
+        ParticleImage {
+            lattice: pimg.lattice,
+            ids,
+        },
+    ))
 }
 
 /// A whitespace tokenizer over bytes that tracks 1-based line numbers.

@@ -240,6 +240,10 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
             "needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images",
         ));
     }
+    let clinker = clinker_of(o)?;
+    if out.write.ids == IdScheme::Cemhyd3d {
+        check_cemhyd3d_mix(&job, clinker.as_ref())?;
+    }
     // The mix plan, computed once: every step below reads it.
     let plan = generate::plan(&job, &crate::GrainLibrary::new())?;
     check_memory(o, &job, &plan)?;
@@ -261,7 +265,6 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     for &f in &formats {
         export::check_output_with(f, &export_path(f), o.force, &export_opts)?;
     }
-    let clinker = clinker_of(o)?;
     out.check()?;
     let (mut g, method_reason, packing) = match o.method {
         Method::Rsa => (generate::place(&job, plan, progress)?, None, None),
@@ -333,7 +336,18 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     if let (Some(m), Some(d)) = (config.as_object_mut(), &ctx.record_dir) {
         m.insert("out".into(), d.display().to_string().into());
     }
-    let mut summary = generate::summarize(&g, config, paths.clone(), start.elapsed().as_secs_f64());
+    let mut summary = generate::summarize_as(
+        &g,
+        out.write,
+        config,
+        paths.clone(),
+        start.elapsed().as_secs_f64(),
+    );
+    if out.write.ids == IdScheme::Cemhyd3d {
+        summary
+            .warnings
+            .extend(cemhyd3d_warnings(&g, clinker_report.is_some()));
+    }
     summary.clinker = clinker_report.map(|r| serde_json::to_value(r).unwrap_or_default());
     if let Some(p) = &packing {
         summary.method = "pack".into();
@@ -361,6 +375,45 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         summary,
         outputs: paths,
     })
+}
+
+/// Refuse, before anything is placed, a mix with a phase CEMHYD3D 3.0 has no id for
+/// (the error names it): a solid phase of the mix, or an alkali sulfate of the clinker
+/// data.
+fn check_cemhyd3d_mix(job: &Job, clinker: Option<&ClinkerData>) -> Result<()> {
+    let mut ids: Vec<phase::PhaseId> = job
+        .phases
+        .iter()
+        .filter(|p| p.fraction > 0.0)
+        .map(|p| p.phase)
+        .collect();
+    if let Some(c) = clinker {
+        ids.extend(c.fractions.rows.iter().filter(|r| r.1 > 0.0).map(|r| r.0));
+    }
+    for id in ids {
+        if let Some(why) = phase::cemhyd3d_refusal(id) {
+            return Err(Error::invalid("--ids cemhyd3d", why));
+        }
+    }
+    Ok(())
+}
+
+/// The warnings of an image written in CEMHYD3D 3.0 form: all cement written as C3S
+/// when no clinker phases were distributed and the image holds none; a resolution the
+/// headerless form cannot record.
+fn cemhyd3d_warnings(g: &Generated, clinker_distributed: bool) -> Vec<String> {
+    let mut w = Vec::new();
+    if !clinker_distributed {
+        if let Some(m) = crate::io::vcctl::all_c3s_warning(&g.placement.phases.counts()) {
+            w.push(format!(
+                "{m}; give the clinker phases with --clinker NAME, or --pfc FILE --correlation ROOT"
+            ));
+        }
+    }
+    if let Some(m) = crate::io::vcctl::cemhyd3d_resolution_warning(g.job.lattice.resolution_um) {
+        w.push(m);
+    }
+    w
 }
 
 /// `method = pack` or `auto`: find (or make) the table, choose, pack.

@@ -3,6 +3,7 @@
 mod analysis;
 mod batch;
 mod calibrate;
+mod cemhyd3d;
 mod clinker;
 mod common;
 mod export;
