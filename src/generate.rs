@@ -263,7 +263,7 @@ pub fn place(job: &Job, plan: Vec<PhasePlan>, progress: &dyn Progress) -> Result
 }
 
 /// The largest particle id disrealnew can hold (16-bit signed).
-pub const DISREALNEW_MAX_ID: u32 = 32_767;
+pub const DISREALNEW_MAX_ID: u32 = vcctl::MAX_SHORT_ID;
 
 /// Build the summary of a generated microstructure written in VCCTL 7.0 form (counts
 /// taken from its images); [`summarize_as`] for another form.

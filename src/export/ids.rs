@@ -141,8 +141,10 @@ impl IdConversion {
                 })?;
                 if let Some(m) = vcctl::all_c3s_warning(&img.counts()) {
                     warnings.push(format!(
-                        "{m}; lay the clinker phases out first (cempack distribute {} --clinker NAME, or --pfc FILE --correlation ROOT) and convert its output",
-                        self.input.display()
+                        "{m}; lay the clinker phases out first (cempack distribute {} --pimg {} --clinker NAME, or --pfc FILE --correlation ROOT) and convert its output with --pimg {}",
+                        self.input.display(),
+                        in_pimg.display(),
+                        in_pimg.display()
                     ));
                 }
                 warnings.extend(vcctl::cemhyd3d_resolution_warning(h.resolution_um));

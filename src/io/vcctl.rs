@@ -63,7 +63,8 @@ pub enum IdScheme {
     #[default]
     Vcctl,
     /// CEMHYD3D 3.0: its own phase ids, no header, 100^3 only; particle ids 0 for
-    /// one-voxel fines, multi-voxel particles from 100 (see `cemhyd3d_particle_ids`).
+    /// one-voxel fines, multi-voxel particles from 100 (see `cemhyd3d_particle_ids`); a
+    /// phase with no CEMHYD3D 3.0 id (fly ash, K2SO4, Na2SO4, free lime) is an error.
     Cemhyd3d,
 }
 

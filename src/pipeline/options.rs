@@ -237,7 +237,8 @@ pub struct GenerateOptions {
     /// Voxel order of the written images.
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = VoxelOrder::ZFastest))]
     pub order: VoxelOrder,
-    /// Phase and particle numbering of the written images.
+    /// Phase and particle numbering of the written images (for CEMHYD3D 3.0 see
+    /// docs/hydrating-with-cemhyd3d.md).
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = IdScheme::Vcctl))]
     pub ids: IdScheme,
     /// Also write these exports beside the .img: vti, vtk, raw (with .mhd and .json), npy,
