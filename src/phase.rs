@@ -357,15 +357,19 @@ pub fn cemhyd3d_accepted() -> String {
     )
 }
 
-/// Why a phase cannot be written in CEMHYD3D 3.0 form: names the phase and says which
-/// phases CEMHYD3D 3.0 accepts. `None` when the phase has a CEMHYD3D 3.0 id.
+/// Why a phase cannot be written in CEMHYD3D 3.0 form: names the phase (and the voxels
+/// that hold it, when given) and says which phases CEMHYD3D 3.0 accepts. `None` when
+/// the phase has a CEMHYD3D 3.0 id.
 ///
 /// ```
-/// let m = cempack::phase::cemhyd3d_refusal(cempack::phase::FLYASH).unwrap();
+/// use cempack::phase::{cemhyd3d_refusal, FLYASH};
+/// let m = cemhyd3d_refusal(FLYASH, None).unwrap();
 /// assert!(m.starts_with("fly-ash (FLYASH, VCCTL id 18) has no CEMHYD3D 3.0 id"));
-/// assert!(cempack::phase::cemhyd3d_refusal(7).is_none());
+/// let m = cemhyd3d_refusal(FLYASH, Some(12)).unwrap();
+/// assert!(m.starts_with("fly-ash (FLYASH, VCCTL id 18; 12 voxels in the image) has no"));
+/// assert!(cemhyd3d_refusal(7, None).is_none());
 /// ```
-pub fn cemhyd3d_refusal(id: PhaseId) -> Option<String> {
+pub fn cemhyd3d_refusal(id: PhaseId, voxels: Option<u64>) -> Option<String> {
     if to_cemhyd3d(id).is_some() {
         return None;
     }
@@ -373,9 +377,12 @@ pub fn cemhyd3d_refusal(id: PhaseId) -> Option<String> {
         .get(id as usize)
         .map(|s| s.to_string())
         .unwrap_or_else(|| name(id));
+    let count = voxels
+        .map(|n| format!("; {n} voxels in the image"))
+        .unwrap_or_default();
     let shown = match info(id) {
-        Some(p) => format!("{} ({vcctl}, VCCTL id {id})", p.key),
-        None => format!("{vcctl} (VCCTL id {id})"),
+        Some(p) => format!("{} ({vcctl}, VCCTL id {id}{count})", p.key),
+        None => format!("{vcctl} (VCCTL id {id}{count})"),
     };
     let why = if id == FLYASH {
         ": CEMHYD3D's generator writes fly ash as 30, but its ids 30 and up are diffusing \
@@ -384,8 +391,9 @@ pub fn cemhyd3d_refusal(id: PhaseId) -> Option<String> {
         ""
     };
     Some(format!(
-        "{shown} has no CEMHYD3D 3.0 id{why}. CEMHYD3D 3.0 accepts {}; VCCTL's own disrealnew \
-         reads the VCCTL 7.0 form (--ids vcctl, the default)",
+        "{shown} has no CEMHYD3D 3.0 id{why}. CEMHYD3D 3.0 accepts {}; the VCCTL 7.0 form \
+         (cempack's default output, for VCCTL's disrealnew) has an id for every phase cempack \
+         writes",
         cemhyd3d_accepted()
     ))
 }

@@ -242,18 +242,15 @@ pub fn write_img<W: Write>(w: &mut W, img: &PhaseImage, opts: WriteOptions) -> R
 /// let mut img = cempack::PhaseImage::pore(cempack::Lattice::periodic([1, 1, 2], 1.0));
 /// img.voxels[1] = cempack::phase::FLYASH;
 /// let e = cempack::io::vcctl::check_cemhyd3d_phases(&img).unwrap_err();
-/// assert!(e.to_string().contains("fly-ash (FLYASH, VCCTL id 18)"));
+/// assert!(e.to_string().contains("fly-ash (FLYASH, VCCTL id 18; 1 voxels in the image)"));
 /// ```
 pub fn check_cemhyd3d_phases(img: &PhaseImage) -> Result<()> {
     for (id, &n) in img.counts().iter().enumerate() {
         if n == 0 {
             continue;
         }
-        if let Some(why) = phase::cemhyd3d_refusal(id as u8) {
-            return Err(Error::invalid(
-                "ids",
-                format!("{n} voxels of the image hold {why}"),
-            ));
+        if let Some(why) = phase::cemhyd3d_refusal(id as u8, Some(n)) {
+            return Err(Error::invalid("ids", why));
         }
     }
     Ok(())

@@ -391,7 +391,7 @@ fn check_cemhyd3d_mix(job: &Job, clinker: Option<&ClinkerData>) -> Result<()> {
         ids.extend(c.fractions.rows.iter().filter(|r| r.1 > 0.0).map(|r| r.0));
     }
     for id in ids {
-        if let Some(why) = phase::cemhyd3d_refusal(id) {
+        if let Some(why) = phase::cemhyd3d_refusal(id, None) {
             return Err(Error::invalid("--ids cemhyd3d", why));
         }
     }

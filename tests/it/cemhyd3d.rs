@@ -122,7 +122,7 @@ fn native_ids_only() {
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("1 voxels of the image hold fly-ash (FLYASH, VCCTL id 18)"),
+        e.contains("fly-ash (FLYASH, VCCTL id 18; 1 voxels in the image) has no CEMHYD3D 3.0 id"),
         "{e}"
     );
     assert!(e.contains("CEMHYD3D 3.0 accepts pore, cement (C3S)"), "{e}");
@@ -319,7 +319,7 @@ fn convert_errors_name_the_file() {
     let e = run_err(&["convert", &fly, out, "--to", "cemhyd3d"]);
     assert!(e.contains(&format!("{fly}:0: phase id:")), "{e}");
     assert!(
-        e.contains("fly-ash (FLYASH, VCCTL id 18) has no CEMHYD3D 3.0 id"),
+        e.contains("fly-ash (FLYASH, VCCTL id 18; 1 voxels in the image) has no CEMHYD3D 3.0 id"),
         "{e}"
     );
     assert!(!dir.join("out.img").exists() && !dir.join("out.pimg").exists());
