@@ -4,6 +4,7 @@ mod analysis;
 mod batch;
 mod calibrate;
 mod cell;
+mod cemhyd3d;
 mod clinker;
 mod common;
 mod export;
