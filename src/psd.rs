@@ -318,9 +318,8 @@ pub struct ClassPlan {
 ///
 /// Classes are taken largest first; the ideal count `(target * fraction + carry) /
 /// voxels_each` is rounded and the voxel deficit (or surplus) carried to the next
-/// smaller class; the one-voxel fines take whatever is left, so the total matches
-/// `target_voxels` exactly unless the smallest classes overshoot (then by less than half
-/// the smallest grain).
+/// smaller class, no class taking more grains than the voxels still unplanned hold; the
+/// one-voxel fines take whatever is left, so the total matches `target_voxels` exactly.
 ///
 /// ```
 /// use cempack::grain::{Digitisation, GrainLibrary};
@@ -328,6 +327,9 @@ pub struct ClassPlan {
 /// let plan = cempack::psd::plan_counts(&[(3, 0.5), (1, 0.5)], Digitisation::Genmic, 1000, &lib);
 /// assert_eq!(plan[0].count, 26); // 500 / 19 = 26.3
 /// assert_eq!(plan[1].count, 1000 - 26 * 19);
+/// // A small phase: the carry never rounds up past the target.
+/// let plan = cempack::psd::plan_counts(&[(9, 0.6), (7, 0.3), (1, 0.1)], Digitisation::Genmic, 150, &lib);
+/// assert_eq!(plan.iter().map(|c| c.count * c.voxels_each as usize).sum::<usize>(), 150);
 /// ```
 pub fn plan_counts(
     classes: &[(u32, f64)],
@@ -344,7 +346,11 @@ pub fn plan_counts(
             Some(size) => {
                 let v = lib.volume(rule, size) as u32;
                 let want = target_voxels as f64 * f + carry;
-                let n = (want / v as f64).round().max(0.0) as usize;
+                // Never past the phase's target: a small phase whose carry rounds up to
+                // one more grain than it has voxels left would overshoot for good, as the
+                // smaller classes cannot give voxels back.
+                let left = (target_voxels as i64 - used).max(0) as usize / v as usize;
+                let n = ((want / v as f64).round().max(0.0) as usize).min(left);
                 carry = want - (n as f64) * v as f64;
                 used += n as i64 * v as i64;
                 plans.push(ClassPlan {
