@@ -16,7 +16,9 @@ use crate::phase;
 use crate::progress::Progress;
 use crate::psd::{plan_counts, ClassPlan};
 use crate::rsa::{self, ClassRequest, Placement, RsaParams};
-use crate::summary::{PhaseCount, PhasePsd, PsdClassRow, Summary, SCHEMA_VERSION};
+use crate::summary::{
+    CementPhase, CementReport, PhaseCount, PhasePsd, PsdClassRow, Summary, SCHEMA_VERSION,
+};
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
@@ -342,11 +344,19 @@ pub fn summarize(
              overflow; pass --fines-share-id to give the one-voxel fines of each phase one id"
         ));
     }
+    // Phases on one PSD (the cement and its sulfates) fold the same share: one warning.
+    let mut folded: Vec<(String, Vec<String>)> = Vec::new();
     for p in g.plan.iter().filter(|p| p.folded_fraction > 0.0) {
+        let f = format!("{:.4}", p.folded_fraction);
+        match folded.iter_mut().find(|e| e.0 == f) {
+            Some(e) => e.1.push(phase::name(p.phase)),
+            None => folded.push((f, vec![phase::name(p.phase)])),
+        }
+    }
+    for (f, names) in folded {
         warnings.push(format!(
-            "{:.4} of the volume of {} lay above --max-diameter-um {} and was placed as particles of that diameter",
-            p.folded_fraction,
-            phase::name(p.phase),
+            "{f} of the volume of {} lay above --max-diameter-um {} and was placed as particles of that diameter",
+            names.join(", "),
             g.job.max_diameter_um.unwrap_or(0.0)
         ));
     }
@@ -361,6 +371,21 @@ pub fn summarize(
         ));
     }
     let solid = img.solid_fraction();
+    let has = |ids: std::ops::RangeInclusive<u8>| ids.clone().any(|id| counts[id as usize] > 0);
+    let cement = CementReport {
+        name: None,
+        clinker: if has(phase::C2S..=phase::NA2SO4) {
+            "distributed".into()
+        } else {
+            "none".into()
+        },
+        sulfates: if has(phase::GYPSUM..=phase::ANHYDRITE) {
+            "job phases".into()
+        } else {
+            "none".into()
+        },
+        phases: cement_phases(&counts, &cement_targets(&g.job, None)),
+    };
     Summary {
         schema_version: SCHEMA_VERSION,
         cempack_version: crate::VERSION.to_string(),
@@ -373,7 +398,12 @@ pub fn summarize(
         solid_fraction: solid,
         porosity: 1.0 - solid,
         wc_ratio: crate::mix::wc_from_counts(&counts),
+        wc_ratio_cemhyd3d: crate::mix::wc_from_counts_with(
+            &counts,
+            crate::mix::cemhyd3d_specific_gravity,
+        ),
         phases,
+        cement,
         particles: g.placement.particles.len(),
         max_particle_id: max_id,
         psd,
@@ -385,6 +415,99 @@ pub fn summarize(
         outputs,
         wall_seconds,
     }
+}
+
+/// The phases of the cement: ids 1 (C3S, or all the cement before the clinker split)
+/// to 9 (anhydrite), clinker phases, alkali and calcium sulfates.
+pub const CEMENT_PHASES: std::ops::RangeInclusive<phase::PhaseId> = phase::C3S..=phase::ANHYDRITE;
+
+/// The mass fractions of the cement ([`CEMENT_PHASES`]) that `job` asks for: each cement
+/// phase's volume fraction of the solids times its density, and with `clinker` the
+/// phase-1 cement split into the clinker phases by the `.pfc` volume fractions (as the
+/// clinker split divides the cement voxels), normalised to sum to 1. Empty when the job
+/// has no cement.
+///
+/// ```
+/// let job = cempack::generate::example_job([20, 20, 20], 0.4);
+/// let f = cempack::io::pfc::builtin("cement140").unwrap();
+/// let t = cempack::generate::cement_targets(&job, Some(&f));
+/// assert_eq!(t.len(), 4);
+/// assert!((t[0].1 - 0.6865 * 3.15 / cempack::mix::clinker_density(&f)).abs() < 1e-9);
+/// ```
+pub fn cement_targets(
+    job: &Job,
+    clinker: Option<&crate::io::pfc::PhaseFractions>,
+) -> Vec<(phase::PhaseId, f64)> {
+    let mut masses: Vec<(phase::PhaseId, f64)> = Vec::new();
+    for p in job
+        .phases
+        .iter()
+        .filter(|p| CEMENT_PHASES.contains(&p.phase))
+    {
+        match clinker {
+            Some(f) if p.phase == phase::C3S => {
+                let total: f64 = f.rows.iter().map(|r| r.1).sum();
+                for &(id, v, _) in &f.rows {
+                    if v > 0.0 && total > 0.0 {
+                        masses.push((id, p.fraction * v / total * crate::mix::density(id)));
+                    }
+                }
+            }
+            _ => masses.push((p.phase, p.fraction * crate::mix::density(p.phase))),
+        }
+    }
+    let total: f64 = masses.iter().map(|m| m.1).sum();
+    if total > 0.0 {
+        for m in &mut masses {
+            m.1 /= total;
+        }
+    }
+    masses
+}
+
+/// The cement rows of a summary from an image's voxel counts and the target mass
+/// fractions ([`cement_targets`]): every cement phase present in the image or in the
+/// targets, by id, with its voxels and its volume and mass (cempack's densities)
+/// fractions of the cement.
+///
+/// ```
+/// let mut counts = [0u64; 256];
+/// counts[1] = 900;
+/// counts[7] = 100;
+/// let rows = cempack::generate::cement_phases(&counts, &[(1, 0.9), (7, 0.1)]);
+/// assert_eq!(rows[1].volume_fraction, 0.1);
+/// assert!((rows[1].mass_fraction - 232.0 / (2835.0 + 232.0)).abs() < 1e-12);
+/// ```
+pub fn cement_phases(counts: &[u64; 256], targets: &[(phase::PhaseId, f64)]) -> Vec<CementPhase> {
+    let voxels: u64 = CEMENT_PHASES.map(|id| counts[id as usize]).sum();
+    let mass: f64 = CEMENT_PHASES
+        .map(|id| counts[id as usize] as f64 * crate::mix::density(id))
+        .sum();
+    CEMENT_PHASES
+        .filter_map(|id| {
+            let n = counts[id as usize];
+            let target = targets.iter().find(|t| t.0 == id).map(|t| t.1);
+            if n == 0 && target.is_none() {
+                return None;
+            }
+            Some(CementPhase {
+                id,
+                name: phase::name(id),
+                voxels: n,
+                volume_fraction: if voxels > 0 {
+                    n as f64 / voxels as f64
+                } else {
+                    0.0
+                },
+                mass_fraction: if mass > 0.0 {
+                    n as f64 * crate::mix::density(id) / mass
+                } else {
+                    0.0
+                },
+                target_mass_fraction: target.unwrap_or(0.0),
+            })
+        })
+        .collect()
 }
 
 /// How and where to write.

@@ -9,6 +9,8 @@
 //! - [`grain`]: digitised spheres and their precomputed tables;
 //! - [`psd`]: size distributions and voxel size classes;
 //! - [`mix`]: solid phases, densities and w/c conversion;
+//! - [`cement`]: the built-in cements as a whole (specific gravity, the calcium
+//!   sulfates VCCTL adds to each);
 //! - [`phase`]: phase ids (VCCTL 7.0 and CEMHYD3D 3.0 numbering), names and densities;
 //! - [`particle`]: a placed particle, as recorded in the particle list;
 //! - [`image`]: in-memory phase and particle-id images;
@@ -38,6 +40,7 @@
 
 pub mod analysis;
 pub mod calibrate;
+pub mod cement;
 pub mod clinker;
 pub mod engine;
 pub mod error;

@@ -8,6 +8,7 @@
 //! `1 / (1 + w/c * sum(f_i * rho_i))`: w/c 0.40 with pure cement (3.15) gives 0.4425.
 
 use crate::error::{Error, Result};
+use crate::io::pfc::PhaseFractions;
 use crate::phase::{self, PhaseId};
 use crate::psd::Psd;
 use serde::{Deserialize, Serialize};
@@ -103,11 +104,36 @@ impl Target {
 /// assert!((cempack::mix::wc_from_counts(&counts) - 0.4).abs() < 1e-12);
 /// ```
 pub fn wc_from_counts(counts: &[u64; 256]) -> f64 {
+    wc_from_counts_with(counts, density)
+}
+
+/// cempack's density of a phase id: the phase table's ([`crate::phase::TABLE`]), 3.15 for
+/// an unknown id. Id 1 is 3.15 whether it stands for all the cement or, after the
+/// clinker split, for C3S alone.
+///
+/// ```
+/// assert_eq!(cempack::mix::density(4), 3.73);
+/// assert_eq!(cempack::mix::density(200), 3.15);
+/// ```
+pub fn density(id: PhaseId) -> f64 {
+    phase::info(id).map(|p| p.density).unwrap_or(3.15)
+}
+
+/// The w/c of a saturated image from its voxel counts with the densities `rho(id)` of
+/// the solid phases: pore voxels (water, 1.0) over `sum(voxels_i rho_i)`.
+///
+/// ```
+/// let mut counts = [0u64; 256];
+/// counts[0] = 321;
+/// counts[1] = 250;
+/// let wc = cempack::mix::wc_from_counts_with(&counts, cempack::mix::cemhyd3d_specific_gravity);
+/// assert!((wc - 0.4).abs() < 1e-12);
+/// ```
+pub fn wc_from_counts_with(counts: &[u64; 256], rho: impl Fn(PhaseId) -> f64) -> f64 {
     let mut solid_mass = 0.0;
     for (id, &n) in counts.iter().enumerate().skip(1) {
         if n > 0 {
-            let rho = phase::info(id as u8).map(|p| p.density).unwrap_or(3.15);
-            solid_mass += n as f64 * rho;
+            solid_mass += n as f64 * rho(id as PhaseId);
         }
     }
     if solid_mass == 0.0 {
@@ -115,6 +141,92 @@ pub fn wc_from_counts(counts: &[u64; 256]) -> f64 {
     } else {
         counts[0] as f64 / solid_mass
     }
+}
+
+/// The specific gravity CEMHYD3D 3.0's `disrealnew` gives a phase (its `specgrav`
+/// table): C3S 3.21, C2S 3.28, C3A 3.038, C4AF 3.73, gypsum 2.32, hemihydrate 2.74,
+/// anhydrite 2.61, silica fume (its POZZ) 2.22, inert filler 2.2, CaCO3 2.71, slag 2.87
+/// (disrealnew reads slag's from `slagchar.dat`; 2.87 is cempack's); every other phase,
+/// which disrealnew 3.0 has no fresh-paste gravity for, takes cempack's [`density`].
+/// Id 1 is taken as C3S (3.21), as disrealnew reads it.
+///
+/// ```
+/// use cempack::mix::cemhyd3d_specific_gravity as sg;
+/// assert_eq!((sg(1), sg(3), sg(7)), (3.21, 3.038, 2.32));
+/// assert_eq!(sg(5), cempack::mix::density(5));
+/// ```
+pub fn cemhyd3d_specific_gravity(id: PhaseId) -> f64 {
+    match id {
+        phase::C3S => 3.21,
+        phase::C2S => 3.28,
+        phase::C3A => 3.038,
+        phase::C4AF => 3.73,
+        phase::GYPSUM => 2.32,
+        phase::HEMIHYD => 2.74,
+        phase::ANHYDRITE => 2.61,
+        phase::SFUME => 2.22,
+        phase::INERT => 2.2,
+        phase::CACO3 => 2.71,
+        phase::SLAG => 2.87,
+        other => density(other),
+    }
+}
+
+/// The density of a clinker of the given phase volume fractions (a `.pfc`), with
+/// cempack's densities ([`density`]): `sum(v_i rho_i) / sum(v_i)`. The fractions are
+/// normalised because the clinker split gives each phase `v_i / sum(v)` of the cement
+/// voxels, so this is the density of the cement voxels once split: a plan made with it
+/// gives the image the target w/c.
+///
+/// ```
+/// let f = cempack::io::pfc::builtin("cement140").unwrap();
+/// let rho = cempack::mix::clinker_density(&f);
+/// assert!((rho - 3.2024).abs() < 1e-3);
+/// ```
+pub fn clinker_density(f: &PhaseFractions) -> f64 {
+    let total: f64 = f.rows.iter().map(|r| r.1).sum();
+    if total <= 0.0 {
+        return density(phase::C3S);
+    }
+    f.rows.iter().map(|r| r.1 * density(r.0)).sum::<f64>() / total
+}
+
+/// Volume fractions of the cement (clinker plus calcium sulfates) from the sulfates'
+/// mass fractions of the cement: the clinker (density `clinker_density`) has the mass
+/// the sulfates leave, and each part's volume is its mass over its density
+/// ([`density`]). Returns the clinker's volume fraction and each sulfate's, in the
+/// order given.
+///
+/// ```
+/// use cempack::phase::{GYPSUM, HEMIHYD};
+/// let (c, s) = cempack::mix::cement_volume_fractions(3.15, &[(GYPSUM, 0.05), (HEMIHYD, 0.0)]).unwrap();
+/// let v = 0.05 / 2.32 / (0.95 / 3.15 + 0.05 / 2.32);
+/// assert!((s[0].1 - v).abs() < 1e-12 && s[1].1 == 0.0);
+/// assert!((c + s[0].1 - 1.0).abs() < 1e-12);
+/// assert!(cempack::mix::cement_volume_fractions(3.15, &[(GYPSUM, 1.0)]).is_err());
+/// ```
+pub fn cement_volume_fractions(
+    clinker_density: f64,
+    sulfates: &[(PhaseId, f64)],
+) -> Result<(f64, Vec<(PhaseId, f64)>)> {
+    let sum: f64 = sulfates.iter().map(|s| s.1).sum();
+    if !(0.0..1.0).contains(&sum) || sulfates.iter().any(|s| s.1 < 0.0) {
+        return Err(Error::invalid(
+            "sulfates",
+            format!("the sulfates' mass fractions of the cement sum to {sum}: each must be >= 0 and the sum below 1"),
+        ));
+    }
+    let clinker_vol = (1.0 - sum) / clinker_density;
+    let vols: Vec<f64> = sulfates.iter().map(|&(p, m)| m / density(p)).collect();
+    let total = clinker_vol + vols.iter().sum::<f64>();
+    Ok((
+        clinker_vol / total,
+        sulfates
+            .iter()
+            .zip(&vols)
+            .map(|(&(p, _), v)| (p, v / total))
+            .collect(),
+    ))
 }
 
 /// Parse a `--phase` value `NAME:FRACTION[:PSD]` (PSD a file, a built-in name or

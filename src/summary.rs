@@ -23,6 +23,37 @@ pub struct PhaseCount {
     pub target_voxels: Option<u64>,
 }
 
+/// One phase of the cement (a clinker phase or a calcium sulfate) in the written image.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CementPhase {
+    /// VCCTL id.
+    pub id: PhaseId,
+    /// VCCTL name.
+    pub name: String,
+    /// Voxels, counted from the image.
+    pub voxels: u64,
+    /// Fraction of the cement's volume (of its voxels).
+    pub volume_fraction: f64,
+    /// Fraction of the cement's mass (cempack's densities).
+    pub mass_fraction: f64,
+    /// The mass fraction of the cement the job asked for.
+    pub target_mass_fraction: f64,
+}
+
+/// The cement of a paste: phases 1 to 9 (clinker phases, alkali and calcium sulfates).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CementReport {
+    /// The built-in cement the PSD names (`cement140`), null for a PSD file or model.
+    pub name: Option<String>,
+    /// Where the clinker phases came from: `default (cement140)`, `--clinker NAME`,
+    /// `--pfc FILE --correlation ROOT`, or `none` (all cement one phase, id 1).
+    pub clinker: String,
+    /// Where the calcium sulfates came from: `default (cement140)`, `--phase`, or `none`.
+    pub sulfates: String,
+    /// Per phase of the cement present in the image or asked for, by id.
+    pub phases: Vec<CementPhase>,
+}
+
 /// Requested vs achieved PSD of one class.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct PsdClassRow {
@@ -78,10 +109,18 @@ pub struct Summary {
     pub solid_fraction: f64,
     /// Pore volume fraction counted from the written phase image.
     pub porosity: f64,
-    /// Water/solids mass ratio achieved (pore voxels as water).
+    /// Water/solids mass ratio achieved (pore voxels as water), cempack's densities.
     pub wc_ratio: f64,
+    /// The same with CEMHYD3D 3.0's specific gravities
+    /// ([`crate::mix::cemhyd3d_specific_gravity`]).
+    #[serde(default)]
+    pub wc_ratio_cemhyd3d: f64,
     /// Voxels per phase, counted from the image.
     pub phases: Vec<PhaseCount>,
+    /// The cement: its clinker phases and calcium sulfates, where they came from, and
+    /// their mass and volume fractions of the cement.
+    #[serde(default)]
+    pub cement: CementReport,
     /// Particles placed (one-voxel fines included).
     pub particles: usize,
     /// The largest particle id in the particle image.

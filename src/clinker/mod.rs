@@ -94,6 +94,14 @@ pub const PASS_TOLERANCE: f64 = 0.02;
 /// Distances up to which the Gaussian field's correlation is fitted to the target.
 pub const FIT_RANGE_UM: f64 = 20.0;
 
+/// Peak memory of a distribution per voxel of the box, bytes: the FFT buffers, the
+/// fields and the masks (`reports/clinker-bench.md`: 81 MB at 100^3, 634 MB at 200^3;
+/// the same figure as `distribute --dry-run`'s, `crate::analysis::estimate`).
+pub const BYTES_PER_VOXEL: f64 = 80.0;
+
+/// Time of a distribution per voxel of the box on the 2-core reference machine, ns.
+pub const NS_PER_VOXEL: f64 = 2000.0;
+
 /// The clinker phases, in `.pfc` order.
 pub const CLINKER: [PhaseId; 6] = [C3S, C2S, C3A, C4AF, K2SO4, NA2SO4];
 
@@ -109,41 +117,64 @@ pub struct ClinkerData {
     pub fractions: PhaseFractions,
     /// Correlation functions by file extension (`sil`, `c3s`, ...).
     pub correlations: Vec<(String, Correlation)>,
+    /// The cement whose correlation functions these are when they are not this
+    /// cement's own (the built-in cement141 and cement152 borrow cement140's), else
+    /// `None`.
+    pub borrowed_from: Option<String>,
 }
 
-/// Names of the cements with built-in correlation files (embedded from `fixtures/`).
+/// Names of the cements with built-in correlation files of their own (embedded from
+/// `fixtures/`).
 pub const BUILTIN: &[&str] = &["cement140"];
 
+/// Names of the cements [`ClinkerData::builtin`] knows: their own `.pfc` fractions, and
+/// for those not in [`BUILTIN`] cement140's correlation functions.
+pub const BUILTIN_FRACTIONS: &[&str] = &["cement140", "cement141", "cement152"];
+
 impl ClinkerData {
-    /// Built-in data for a shared cement.
+    /// Built-in data for a shared cement: its own `.pfc` volume and surface fractions
+    /// and, for cement140, its own measured correlation functions. cement141 and
+    /// cement152 have no measured correlation files in the shared data, so they borrow
+    /// cement140's (`.sil`, `.c3s`, `.c3a`; cement152's alkali-sulfate splits `.alu`
+    /// and `.k2o` take the shape of cement140's `.c3a`), recorded in
+    /// [`borrowed_from`](Self::borrowed_from): the phase volumes and surface fractions
+    /// are the cement's, the spatial scale of the phase domains is cement140's.
     ///
     /// ```
     /// let d = cempack::clinker::ClinkerData::builtin("cement140").unwrap();
-    /// assert!(d.correlation("sil").is_some());
-    /// let e = cempack::clinker::ClinkerData::builtin("cement141").unwrap_err();
-    /// assert!(e.to_string().contains("--correlation"));
+    /// assert!(d.correlation("sil").is_some() && d.borrowed_from.is_none());
+    /// let e = cempack::clinker::ClinkerData::builtin("cement152").unwrap();
+    /// assert_eq!(e.borrowed_from.as_deref(), Some("cement140"));
+    /// assert!(e.correlation("alu").is_some());
+    /// let f = cempack::clinker::ClinkerData::builtin("cement999").unwrap_err();
+    /// assert!(f.to_string().contains("--correlation"));
     /// ```
     pub fn builtin(name: &str) -> Result<Self> {
-        let files: &[(&str, &str)] = match name {
-            "cement140" => &[
-                ("sil", include_str!("../../fixtures/cement140.sil")),
-                ("c3s", include_str!("../../fixtures/cement140.c3s")),
-                ("c3a", include_str!("../../fixtures/cement140.c3a")),
-            ],
+        const SIL: &str = include_str!("../../fixtures/cement140.sil");
+        const C3S_: &str = include_str!("../../fixtures/cement140.c3s");
+        const C3A_: &str = include_str!("../../fixtures/cement140.c3a");
+        let (files, borrowed): (&[(&str, &str)], bool) = match name {
+            "cement140" => (&[("sil", SIL), ("c3s", C3S_), ("c3a", C3A_)], false),
+            "cement141" => (&[("sil", SIL), ("c3s", C3S_), ("c3a", C3A_)], true),
+            "cement152" => (
+                &[
+                    ("sil", SIL),
+                    ("c3s", C3S_),
+                    ("alu", C3A_),
+                    ("k2o", C3A_),
+                    ("c3a", C3A_),
+                ],
+                true,
+            ),
             _ => {
-                let msg = if crate::io::pfc::builtin(name).is_some() {
-                    format!(
-                        "only the phase fractions of `{name}` are built in, not its correlation \
-                         files; pass --pfc {name} --correlation ROOT"
-                    )
-                } else {
+                return Err(Error::invalid(
+                    "clinker",
                     format!(
                         "no built-in clinker data `{name}` (built in: {}); pass --pfc FILE \
                          --correlation ROOT",
-                        BUILTIN.join(", ")
-                    )
-                };
-                return Err(Error::invalid("clinker", msg));
+                        BUILTIN_FRACTIONS.join(", ")
+                    ),
+                ));
             }
         };
         let fractions = crate::io::pfc::builtin(name).expect("built-in pfc parses");
@@ -158,6 +189,7 @@ impl ClinkerData {
             name: name.to_string(),
             fractions,
             correlations,
+            borrowed_from: borrowed.then(|| "cement140".to_string()),
         };
         d.check()?;
         Ok(d)
@@ -191,6 +223,7 @@ impl ClinkerData {
                 .unwrap_or_default(),
             fractions,
             correlations,
+            borrowed_from: None,
         };
         d.check().map_err(|e| match e {
             Error::Invalid { field, message } => Error::invalid(
@@ -432,6 +465,10 @@ pub struct ClinkerReport {
     pub phases: Vec<PhaseReport>,
     /// Per split, in the order run.
     pub splits: Vec<SplitReport>,
+    /// The cement whose correlation functions were used when not this cement's own
+    /// ([`ClinkerData::borrowed_from`]); absent otherwise.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub correlations_borrowed_from: Option<String>,
 }
 
 /// Distribute the clinker phases over every phase-1 voxel of `img`, all cement voxels
@@ -623,6 +660,7 @@ fn run(
         fine_voxels: fine_idx.len() as u64,
         phases,
         splits: reports,
+        correlations_borrowed_from: data.borrowed_from.clone(),
     })
 }
 

@@ -249,9 +249,22 @@ pub struct GenerateOptions {
     #[cfg_attr(feature = "cli", arg(long, value_name = "PHASES"))]
     pub export_solid: Option<String>,
     /// Distribute the clinker phases (C3S, C2S, C3A, C4AF, alkali sulfates) over the
-    /// cement with the built-in data of this cement (cement140).
+    /// cement with the built-in data of this cement (cement140, cement141, cement152)
+    /// [default: the built-in cement's own when --psd names one or is not given].
     #[cfg_attr(feature = "cli", arg(long, value_name = "NAME", conflicts_with_all = ["pfc", "correlation"]))]
     pub clinker: Option<String>,
+    /// Keep all cement one phase (id 1) instead of the clinker phases a built-in cement
+    /// gets by default.
+    #[cfg_attr(
+        feature = "cli",
+        arg(long, conflicts_with_all = ["clinker", "pfc", "correlation"])
+    )]
+    pub no_clinker: bool,
+    /// Add none of the calcium sulfates (gypsum, hemihydrate, anhydrite) that VCCTL adds
+    /// to a built-in cement and cempack adds by default (a --phase gypsum, hemihydrate
+    /// or anhydrite also replaces them).
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub no_sulfates: bool,
     /// Clinker phase fractions (.pfc) for the distribution, with --correlation.
     #[cfg_attr(
         feature = "cli",
@@ -325,6 +338,8 @@ impl Default for GenerateOptions {
             export: None,
             export_solid: None,
             clinker: None,
+            no_clinker: false,
+            no_sulfates: false,
             pfc: None,
             correlation: None,
             render: false,
@@ -491,6 +506,12 @@ impl GenerateOptions {
             if let Some(v) = v {
                 positive(key, v)?;
             }
+        }
+        if self.no_clinker && (self.clinker.is_some() || self.pfc.is_some()) {
+            return Err(Error::invalid(
+                "no-clinker",
+                "cannot be used with clinker or pfc (--clinker, --pfc)",
+            ));
         }
         parse_size(&self.size)?;
         if let Some(m) = &self.max_memory {

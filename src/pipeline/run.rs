@@ -72,16 +72,11 @@ pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
     let dims = parse_size(&o.size)?;
     let max_um = dims.iter().copied().min().unwrap_or(1) as f64 * o.resolution_um * 4.0;
     let cement_psd = o.psd_options().resolve(o.resolution_um, max_um, base)?;
-    let mut phases = vec![PhaseSpec {
-        phase: phase::C3S,
-        fraction: 1.0,
-        density: phase::info(phase::C3S).map(|p| p.density).unwrap_or(3.15),
-        psd: cement_psd.clone(),
-        psd_label: o.psd_options().label(),
-    }];
+    let cement = cement_of(o)?;
+    let mut others: Vec<PhaseSpec> = Vec::new();
     for s in &o.phase {
         let (id, f, psd_name) = parse_phase_arg(s)?;
-        if phases.iter().any(|p| p.phase == id) {
+        if id == phase::C3S || others.iter().any(|p| p.phase == id) {
             return Err(Error::invalid(
                 format!("--phase `{s}`"),
                 format!("{} is given twice", phase::name(id)),
@@ -96,8 +91,7 @@ pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
             }
             .resolve(o.resolution_um, max_um, base)?
         };
-        phases[0].fraction -= f;
-        phases.push(PhaseSpec {
+        others.push(PhaseSpec {
             phase: id,
             fraction: f,
             density: phase::info(id).map(|p| p.density).unwrap_or(2.65),
@@ -105,15 +99,40 @@ pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
             psd_label: psd_name,
         });
     }
-    if phases[0].fraction <= 0.0 {
+    // The cement (clinker and its default sulfates) takes what the other phases leave.
+    let share = 1.0 - others.iter().map(|p| p.fraction).sum::<f64>();
+    if share <= 0.0 {
         return Err(Error::invalid(
             "--phase",
             format!(
                 "the other phases take {:.4} of the solids, leaving no cement",
-                1.0 - phases[0].fraction
+                1.0 - share
             ),
         ));
     }
+    let rho_clinker = match &cement.clinker {
+        Some((d, _)) => crate::mix::clinker_density(&d.fractions),
+        None => crate::mix::density(phase::C3S),
+    };
+    let (clinker_vol, sulfate_vols) =
+        crate::mix::cement_volume_fractions(rho_clinker, &cement.sulfates)?;
+    let mut phases = vec![PhaseSpec {
+        phase: phase::C3S,
+        fraction: share * clinker_vol,
+        density: rho_clinker,
+        psd: cement_psd.clone(),
+        psd_label: o.psd_options().label(),
+    }];
+    for (id, v) in sulfate_vols {
+        phases.push(PhaseSpec {
+            phase: id,
+            fraction: share * v,
+            density: crate::mix::density(id),
+            psd: cement_psd.clone(),
+            psd_label: "cement".into(),
+        });
+    }
+    phases.extend(others);
     let target = match (o.wc, o.solid_fraction, o.porosity) {
         (Some(w), _, _) => Target::Wc(w),
         (_, Some(s), _) => Target::SolidFraction(s),
@@ -176,8 +195,13 @@ pub fn available_memory() -> Option<u64> {
 
 /// Refuse a job whose estimated peak memory exceeds `max-memory` (default: what the
 /// machine has available), before anything large is allocated.
-fn check_memory(o: &GenerateOptions, job: &Job, plan: &[generate::PhasePlan]) -> Result<()> {
-    let est = generate::estimate_of(job, plan);
+fn check_memory(
+    o: &GenerateOptions,
+    job: &Job,
+    plan: &[generate::PhasePlan],
+    clinker: bool,
+) -> Result<()> {
+    let est = estimate_with_clinker(job, plan, clinker);
     let limit = match &o.max_memory {
         Some(s) => Some(parse_memory(s)?),
         None => available_memory(),
@@ -198,17 +222,114 @@ fn check_memory(o: &GenerateOptions, job: &Job, plan: &[generate::PhasePlan]) ->
     Ok(())
 }
 
-/// The clinker data the options ask for, if any.
-fn clinker_of(o: &GenerateOptions) -> Result<Option<ClinkerData>> {
-    match (&o.clinker, &o.pfc, &o.correlation) {
-        (Some(n), _, _) => Ok(Some(ClinkerData::builtin(n)?)),
-        (None, Some(p), Some(r)) => Ok(Some(ClinkerData::from_files(p, r)?)),
-        (None, None, None) => Ok(None),
-        _ => Err(Error::invalid(
-            "--pfc",
-            "give --clinker NAME, or --pfc FILE --correlation ROOT",
-        )),
+/// What the cement of a job is made of beside its PSD: the clinker data (with where it
+/// came from) and the calcium sulfates added to it (mass fractions of the cement).
+struct CementChoice {
+    /// The built-in cement the PSD names.
+    name: Option<&'static str>,
+    /// The clinker data and its source as the summary says it.
+    clinker: Option<(ClinkerData, String)>,
+    /// The default sulfates: `(phase, mass fraction of the cement)`.
+    sulfates: Vec<(phase::PhaseId, f64)>,
+    /// Their source as the summary says it.
+    sulfates_source: String,
+}
+
+/// The built-in cement the options name: `--psd NAME` of one, or the default PSD when
+/// no PSD is given; none for a PSD file or a model.
+///
+/// ```
+/// use cempack::pipeline::{builtin_cement, GenerateOptions};
+/// assert_eq!(builtin_cement(&GenerateOptions::default()).unwrap().name, "cement140");
+/// let o = GenerateOptions { psd: Some("lab.csv".into()), ..Default::default() };
+/// assert!(builtin_cement(&o).is_none());
+/// ```
+pub fn builtin_cement(o: &GenerateOptions) -> Option<&'static crate::cement::Cement> {
+    if o.psd_model.is_some() {
+        return None;
     }
+    crate::cement::builtin(o.psd.as_deref().unwrap_or(super::options::DEFAULT_PSD))
+}
+
+/// What the job of the options will cost: [`generate::estimate`] plus the clinker
+/// split's memory and time when the clinker phases are distributed (by default for a
+/// built-in cement).
+///
+/// ```
+/// use cempack::pipeline::{estimate, GenerateOptions};
+/// let with = estimate(&GenerateOptions::default(), None).unwrap();
+/// let o = GenerateOptions { no_clinker: true, ..Default::default() };
+/// assert!(with.peak_bytes > estimate(&o, None).unwrap().peak_bytes + 70_000_000);
+/// ```
+pub fn estimate(o: &GenerateOptions, base: Option<&Path>) -> Result<generate::Estimate> {
+    let job = job_of(o, base)?;
+    let plan = generate::plan(&job, &crate::GrainLibrary::new())?;
+    Ok(estimate_with_clinker(
+        &job,
+        &plan,
+        cement_of(o)?.clinker.is_some(),
+    ))
+}
+
+/// [`generate::estimate_of`] plus, when the clinker phases are distributed, the split's
+/// buffers and time ([`crate::clinker::BYTES_PER_VOXEL`], [`crate::clinker::NS_PER_VOXEL`]).
+fn estimate_with_clinker(
+    job: &Job,
+    plan: &[generate::PhasePlan],
+    clinker: bool,
+) -> generate::Estimate {
+    let mut e = generate::estimate_of(job, plan);
+    if clinker {
+        let n = job.lattice.len() as f64;
+        e.peak_bytes += (n * crate::clinker::BYTES_PER_VOXEL) as u64;
+        e.seconds += n * crate::clinker::NS_PER_VOXEL * 1e-9;
+    }
+    e
+}
+
+/// The clinker data and sulfates the options ask for: `--clinker`/`--pfc` when given,
+/// else a built-in cement's own clinker phases unless `no-clinker`; a built-in cement's
+/// sulfates unless `no-sulfates` or a `--phase` of a calcium sulfate.
+fn cement_of(o: &GenerateOptions) -> Result<CementChoice> {
+    let name = builtin_cement(o).map(|c| c.name);
+    let clinker = match (&o.clinker, &o.pfc, &o.correlation) {
+        (Some(n), _, _) => Some((ClinkerData::builtin(n)?, format!("--clinker {n}"))),
+        (None, Some(p), Some(r)) => Some((
+            ClinkerData::from_files(p, r)?,
+            format!("--pfc {} --correlation {}", p.display(), r.display()),
+        )),
+        (None, None, None) => match name {
+            Some(n) if !o.no_clinker => Some((ClinkerData::builtin(n)?, format!("default ({n})"))),
+            _ => None,
+        },
+        _ => {
+            return Err(Error::invalid(
+                "--pfc",
+                "give --clinker NAME, or --pfc FILE --correlation ROOT",
+            ))
+        }
+    };
+    let calcium_sulfate = |s: &String| {
+        parse_phase_arg(s)
+            .is_ok_and(|(id, _, _)| matches!(id, phase::GYPSUM | phase::HEMIHYD | phase::ANHYDRITE))
+    };
+    let (sulfates, sulfates_source) = if o.phase.iter().any(calcium_sulfate) {
+        (vec![], "--phase".to_string())
+    } else {
+        match builtin_cement(o) {
+            Some(c) if !o.no_sulfates => (
+                c.present_sulfates().collect(),
+                format!("default ({})", c.name),
+            ),
+            _ => (vec![], "none".to_string()),
+        }
+    };
+    Ok(CementChoice {
+        name,
+        clinker,
+        sulfates,
+        sulfates_source,
+    })
 }
 
 /// The pack method of the options (its `cof` is chosen later, from the table): the
@@ -242,7 +363,7 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     }
     // The mix plan, computed once: every step below reads it.
     let plan = generate::plan(&job, &crate::GrainLibrary::new())?;
-    check_memory(o, &job, &plan)?;
+    check_memory(o, &job, &plan, cement_of(o)?.clinker.is_some())?;
     // Exports are checked before the run, so a bad path fails at once.
     let formats = match &o.export {
         Some(list) => Format::parse_list(list)?,
@@ -261,14 +382,14 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     for &f in &formats {
         export::check_output_with(f, &export_path(f), o.force, &export_opts)?;
     }
-    let clinker = clinker_of(o)?;
+    let cement = cement_of(o)?;
     out.check()?;
     let (mut g, method_reason, packing) = match o.method {
         Method::Rsa => (generate::place(&job, plan, progress)?, None, None),
         Method::Pack | Method::Auto => pack_or_auto(o, &job, plan, progress)?,
     };
-    let clinker_report = match &clinker {
-        Some(data) => Some(crate::clinker::distribute_with_particles(
+    let clinker_report = match &cement.clinker {
+        Some((data, _)) => Some(crate::clinker::distribute_with_particles(
             &mut g.placement.phases,
             &g.placement.particles_image,
             data,
@@ -334,7 +455,29 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         m.insert("out".into(), d.display().to_string().into());
     }
     let mut summary = generate::summarize(&g, config, paths.clone(), start.elapsed().as_secs_f64());
+    if let Some(from) = clinker_report
+        .as_ref()
+        .and_then(|r| r.correlations_borrowed_from.as_ref())
+    {
+        summary.warnings.push(format!(
+            "the clinker phases of {} were laid out with {from}'s correlation functions (none of its own are built in): the phase volume and surface fractions are its own, the size of the phase domains is {from}'s; pass --pfc FILE --correlation ROOT for measured ones",
+            clinker_report.as_ref().map(|r| r.cement.as_str()).unwrap_or("the cement")
+        ));
+    }
     summary.clinker = clinker_report.map(|r| serde_json::to_value(r).unwrap_or_default());
+    summary.cement = crate::summary::CementReport {
+        name: cement.name.map(str::to_string),
+        clinker: cement
+            .clinker
+            .as_ref()
+            .map(|c| c.1.clone())
+            .unwrap_or_else(|| "none".into()),
+        sulfates: cement.sulfates_source.clone(),
+        phases: generate::cement_phases(
+            &g.placement.phases.counts(),
+            &generate::cement_targets(&job, cement.clinker.as_ref().map(|c| &c.0.fractions)),
+        ),
+    };
     if let Some(p) = &packing {
         summary.method = "pack".into();
         summary.warnings.push(format!(
@@ -474,7 +617,7 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
             );
         }
     }
-    let est = generate::estimate_of(&job, &plan);
+    let est = estimate_with_clinker(&job, &plan, cement_of(o)?.clinker.is_some());
     let _ = writeln!(
         s,
         "{particles} particles; estimated peak memory {:.0} MB, time {:.1} s (2-core reference machine)",

@@ -91,7 +91,13 @@ fn malformed_files_give_file_line_field() {
 fn builtin_data_needs_every_split_file() {
     let d = ClinkerData::builtin("cement140").unwrap();
     assert_eq!(d.fractions, pfc::builtin("cement140").unwrap());
-    let e = ClinkerData::builtin("cement152").unwrap_err().to_string();
+    // cement141 and cement152 have their own fractions and borrow cement140's files.
+    for name in ["cement141", "cement152"] {
+        let d = ClinkerData::builtin(name).unwrap();
+        assert_eq!(d.fractions, pfc::builtin(name).unwrap());
+        assert_eq!(d.borrowed_from.as_deref(), Some("cement140"));
+    }
+    let e = ClinkerData::builtin("cement999").unwrap_err().to_string();
     assert!(e.contains("--correlation"), "{e}");
     // cement152 has alkali sulfates: with only cement140's files, the .alu is missing.
     let root = fixture("cement140");

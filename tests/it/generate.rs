@@ -50,9 +50,22 @@ fn cements_hit_their_targets_and_every_solid_voxel_is_owned() {
         for wc in ["0.30", "0.40", "0.60"] {
             let dir = scratch(&format!("target-{cement}-{wc}"));
             let d = dir.to_str().unwrap();
+            // One cement phase, nothing added: the solid target is pure cement's.
             run_ok(&[
-                "generate", "--method", "rsa", "--psd", cement, "--wc", wc, "--out", d, "--quiet",
-                "--seed", "3",
+                "generate",
+                "--method",
+                "rsa",
+                "--psd",
+                cement,
+                "--wc",
+                wc,
+                "--out",
+                d,
+                "--quiet",
+                "--seed",
+                "3",
+                "--no-clinker",
+                "--no-sulfates",
             ]);
             let (_, img) = vcctl::read_img_file(&dir.join("microstructure.img"), None).unwrap();
             let (_, pimg) = vcctl::read_pimg_file(&dir.join("microstructure.pimg"), None).unwrap();
@@ -117,6 +130,7 @@ fn phases_get_their_own_voxel_targets() {
         "gypsum:0.05",
         "--phase",
         "caco3:0.1:cement141",
+        "--no-clinker",
         "--out",
         d,
         "--quiet",
@@ -463,6 +477,7 @@ fn cemhyd3d_output_loads_as_cemhyd3d_expects() {
         "cemhyd3d",
         "--phase",
         "gypsum:0.05",
+        "--no-clinker",
         "--out",
         d,
         "--quiet",
@@ -821,13 +836,19 @@ fn dispersion_keeps_particles_apart() {
 
 #[test]
 fn error_job_larger_than_max_memory() {
-    let e = run_err("e-mem", &["--size", "400", "--max-memory", "100M"]);
+    let e = run_err(
+        "e-mem",
+        &["--size", "400", "--max-memory", "100M", "--no-clinker"],
+    );
     assert!(
         e.contains(
             "the job needs about 0.43 GB of memory (estimated) but --max-memory allows 0.10 GB"
         ),
         "{e}"
     );
+    // The default clinker split adds its FFT buffers, 80 bytes per voxel.
+    let e = run_err("e-mem-clinker", &["--size", "400", "--max-memory", "100M"]);
+    assert!(e.contains("the job needs about 5.54 GB of memory"), "{e}");
     let o = cempack(&["generate", "--method", "rsa", "--size", "1000", "--dry-run"]);
     let text = String::from_utf8_lossy(&o.stdout);
     assert!(
@@ -878,6 +899,11 @@ fn clinker_phases_and_pictures_from_generate() {
         "--seed",
         "4",
         "--quiet",
+        "--no-sulfates",
+        // A solid-fraction target: a w/c would plan the clinker paste with the density of
+        // its split, and the two images would differ in more than the phase ids.
+        "--solid-fraction",
+        "0.44",
     ];
     let mut a = vec![
         "generate",
@@ -885,6 +911,7 @@ fn clinker_phases_and_pictures_from_generate() {
         "rsa",
         "--out",
         plain.to_str().unwrap(),
+        "--no-clinker",
     ];
     a.extend(common);
     run_ok(&a);

@@ -8,6 +8,7 @@ mod common;
 mod export;
 mod generate;
 mod layout;
+mod mix;
 mod pack;
 mod pack_method;
 mod psd;

@@ -374,10 +374,7 @@ fn estimate(plan: &Plan, j: &PlannedJob) -> Result<crate::generate::Estimate> {
     match plan.command {
         JobCommand::Generate => {
             let o = generate_options(&plan.dir, j)?;
-            Ok(crate::generate::estimate(&pipeline::job_of(
-                &o,
-                Some(&plan.dir),
-            )?)?)
+            pipeline::estimate(&o, Some(&plan.dir))
         }
         JobCommand::Pack => Ok(crate::generate::Estimate {
             peak_bytes: 200_000_000,
