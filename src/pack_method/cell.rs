@@ -7,8 +7,9 @@
 //! 2. `cof` comes from a calibration table of the cell (the packed fraction at which
 //!    the cell jams at each cof, [`calibrate`]) at the packed fraction the box needs plus
 //!    [`AIM_DENSER`], or is given.
-//! 3. The cell is compressed from its RSA start to the box. If it jams first (the
-//!    table's cof was a little too high for this seed), the cof is lowered and the
+//! 3. The cell is compressed from its RSA start to the box. If it stalls first
+//!    ([`STALL_PATIENCE`] failed cuts in a row on every axis: the table's cof was a little
+//!    too high for this seed), the cof is lowered and the
 //!    compression goes on from where it stopped, up to `max_rounds` stages (the last at
 //!    cof 0); a given cof is not lowered: a jam is then an error that states the
 //!    packed fraction reached.
@@ -33,7 +34,12 @@ use rand::seq::SliceRandom;
 /// How much denser than the box needs the first stage aims in the table: about the
 /// seed spread of the jam fraction at cof 1-3 (+-0.02-0.03 for cement140 at 100^3),
 /// so that most runs reach the box before they jam and need no lower cof.
-pub const AIM_DENSER: f64 = 0.02;
+pub const AIM_DENSER: f64 = 0.03;
+
+/// Failed cuts in a row on every axis after which a stage at a table's cof counts as
+/// jammed and the cof is lowered (the calibration waits `CellParams::patience`, 40, to
+/// call a cell jammed; a stage only needs to know that it stalls short of the box).
+pub const STALL_PATIENCE: u32 = 10;
 
 /// The friction coefficients of a cell calibration (a wider grid than the bed's: the
 /// loose pastes of w/c 0.5-0.6 jam at cof 3-5).
@@ -181,7 +187,14 @@ pub fn run(
     let stages = if adapt { m.max_rounds.max(2) } else { 1 };
     for k in 0..stages {
         let started = std::time::Instant::now();
-        cell.set_cof(cof);
+        cell.set_cof(
+            cof,
+            if adapt {
+                STALL_PATIENCE
+            } else {
+                params.patience
+            },
+        );
         let stop = cell.run(Some(job.lattice.dims), progress);
         let phi = cell.packing_fraction();
         rounds.push(PackRound {

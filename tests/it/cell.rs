@@ -79,7 +79,10 @@ fn a_cell_paste_holds_every_planned_phase_and_grain() {
         let got = if id == 1 { cement } else { counts[id as usize] };
         assert_eq!(got, want, "phase {id}: {got} voxels, planned {want}");
     }
-    assert!(counts[2] > 0 && counts[3] > 0 && counts[4] > 0, "clinker split");
+    assert!(
+        counts[2] > 0 && counts[3] > 0 && counts[4] > 0,
+        "clinker split"
+    );
     // Every particle whole: its voxels in the particle image are those listed.
     let mut voxels: HashMap<u32, u64> = HashMap::new();
     for &id in &pimg.ids {

@@ -30,15 +30,29 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
     if l - 1 < cell.least_side {
         return false;
     }
-    let t = cell.cut_rng.random_range(0..l);
-    for p in cell.pos.iter_mut() {
-        p[axis] = (p[axis] + t) % l;
+    if cell.stale {
+        cell.rebuild();
     }
-    cell.upos.clone_from(&cell.pos);
-    cell.rebuild();
+    let t = cell.cut_rng.random_range(0..l);
+    // A translation of every grain leaves every offset as it was: the lists stay valid
+    // (`upos` moves with `pos`).
+    for ((p, u), a) in cell
+        .pos
+        .iter_mut()
+        .zip(cell.upos.iter_mut())
+        .zip(cell.anchor.iter_mut())
+    {
+        p[axis] = (p[axis] + t) % l;
+        u[axis] += t;
+        a[axis] += t;
+    }
+    #[cfg(debug_assertions)]
+    cell.check_lists("after the translation");
     let n = cell.pos.len();
-    // zero_to[i]: grains that a 0 at i forces to 0. must_one / must_zero: forced values.
-    let mut zero_to: Vec<Vec<u32>> = vec![Vec::new(); n];
+    // edges (u, v): a 0 at u forces a 0 at v; must_one, zero: the forced values.
+    let mut edges: Vec<(u32, u32)> = Vec::new();
+    #[cfg(debug_assertions)]
+    let mut dbg_pairs = Vec::new();
     let mut must_one = vec![false; n];
     let mut zero = vec![false; n];
     let mut stack: Vec<u32> = Vec::new();
@@ -50,7 +64,7 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
                 continue;
             }
             let d: [i32; 3] =
-                std::array::from_fn(|k| cell.pos[j][k] - cell.pos[i][k] + nb.shift[k]);
+                std::array::from_fn(|k| cell.upos[j][k] - cell.upos[i][k] + nb.shift[k]);
             let m = (d[axis] - (cell.pos[j][axis] - cell.pos[i][axis])) / l;
             let mut overlaps = |x: i32| -> bool {
                 let mut e = d;
@@ -70,6 +84,8 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
             }
             // Bounds of `s_j - s_i` beyond [-1, 1] say nothing: s is 0 or 1.
             let (iu, ju) = (i as u32, j as u32);
+            #[cfg(debug_assertions)]
+            dbg_pairs.push((i, j, nb.shift, d, m, lo, hi));
             match hi {
                 h if h <= -1 => {
                     must_one[i] = true;
@@ -78,7 +94,7 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
                         stack.push(ju);
                     }
                 }
-                0 => zero_to[i].push(ju),
+                0 => edges.push((iu, ju)),
                 _ => {}
             }
             match lo {
@@ -89,13 +105,27 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
                         stack.push(iu);
                     }
                 }
-                0 => zero_to[j].push(iu),
+                0 => edges.push((ju, iu)),
                 _ => {}
             }
         }
     }
+    // The edges "a 0 at u makes a 0 at v" by source (counting sort).
+    let mut start = vec![0u32; n + 1];
+    for &(u, _) in &edges {
+        start[u as usize + 1] += 1;
+    }
+    for k in 0..n {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut to = vec![0u32; edges.len()];
+    for &(u, v) in &edges {
+        to[fill[u as usize] as usize] = v;
+        fill[u as usize] += 1;
+    }
     while let Some(u) = stack.pop() {
-        for &v in &zero_to[u as usize] {
+        for &v in &to[start[u as usize] as usize..start[u as usize + 1] as usize] {
             if !zero[v as usize] {
                 zero[v as usize] = true;
                 stack.push(v);
@@ -105,22 +135,75 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
     if (0..n).any(|i| zero[i] && must_one[i]) {
         return false;
     }
-    let saved = cell.pos.clone();
-    for (i, p) in cell.pos.iter_mut().enumerate() {
-        let v = p[axis] - i32::from(!zero[i]);
-        p[axis] = v.rem_euclid(l - 1);
+    let saved = (cell.pos.clone(), cell.upos.clone());
+    // Each image offset of a listed pair changes by -(s_j - s_i) - m: the first part
+    // through `upos`, the wrap part `m` through the entry's shift.
+    for i in 0..n {
+        let pi = cell.pos[i][axis];
+        for q in 0..cell.nbrs[i].len() {
+            let nb = cell.nbrs[i][q];
+            let j = nb.j as usize;
+            let d = cell.upos[j][axis] - cell.upos[i][axis] + nb.shift[axis];
+            let m = (d - (cell.pos[j][axis] - pi)) / l;
+            cell.nbrs[i][q].shift[axis] -= m;
+        }
+    }
+    for i in 0..n {
+        let s = i32::from(!zero[i]);
+        cell.pos[i][axis] = (cell.pos[i][axis] - s).rem_euclid(l - 1);
+        cell.upos[i][axis] -= s;
+    }
+    // `upos` must agree with `pos` modulo the new length: start it again at `pos`, each
+    // entry's shift keeping its offset.
+    for i in 0..n {
+        for q in 0..cell.nbrs[i].len() {
+            let nb = cell.nbrs[i][q];
+            let j = nb.j as usize;
+            let d = cell.upos[j][axis] - cell.upos[i][axis] + nb.shift[axis];
+            cell.nbrs[i][q].shift[axis] = d - (cell.pos[j][axis] - cell.pos[i][axis]);
+        }
+    }
+    for i in 0..n {
+        cell.upos[i][axis] = cell.pos[i][axis];
+        cell.anchor[i][axis] = cell.pos[i][axis];
     }
     cell.dims[axis] = l - 1;
-    cell.upos.clone_from(&cell.pos);
-    cell.rebuild();
+    #[cfg(debug_assertions)]
+    cell.check_lists("after the cut");
+    #[cfg(debug_assertions)]
+    if !cell.listed_overlap() {
+        cell.check_no_overlap()
+            .expect("a cut without a listed overlap has none");
+    }
     if cell.listed_overlap() {
+        #[cfg(debug_assertions)]
+        {
+            for &(i, j, shift0, d, m, lo, hi) in &dbg_pairs {
+                let x = i32::from(!zero[j]) - i32::from(!zero[i]);
+                let now: Vec<[i32; 3]> = cell.nbrs[i]
+                    .iter()
+                    .filter(|nb| nb.j as usize == j)
+                    .map(|nb| {
+                        std::array::from_fn(|k| cell.upos[j][k] - cell.upos[i][k] + nb.shift[k])
+                    })
+                    .collect();
+                let mut want = d;
+                want[axis] -= x + m;
+                if !now.contains(&want) || x < lo || x > hi {
+                    eprintln!("pair {i} {j}: shift0 {shift0:?} d {d:?} m {m} x {x} lo {lo} hi {hi} want {want:?} now {now:?} zero {} {} must_one {} {}", zero[i], zero[j], must_one[i], must_one[j]);
+                }
+            }
+            panic!("a cut left an overlap");
+        }
         // Never seen; kept so that a cut can never leave an overlap behind.
         cell.dims[axis] = l;
-        cell.pos = saved;
-        cell.upos.clone_from(&cell.pos);
+        (cell.pos, cell.upos) = saved;
         cell.rebuild();
         cell.rejected_cuts += 1;
         return false;
     }
+    // Pairs the lists left out are at least 3 voxels apart and came at most 2 closer;
+    // the lists are rebuilt before the next iteration.
+    cell.stale = true;
     true
 }

@@ -361,9 +361,11 @@ impl Cell {
         self.t
     }
 
-    /// Go on with another friction coefficient (the jam counters start again).
-    pub fn set_cof(&mut self, cof: f64) {
+    /// Go on with another friction coefficient and patience (failed cuts in a row on
+    /// every axis that stop the run as jammed); the jam counters start again.
+    pub fn set_cof(&mut self, cof: f64, patience: u32) {
         self.params.contact.cof = cof;
+        self.params.patience = patience.max(1);
         self.in_a_row = [0; 3];
     }
 
@@ -384,6 +386,27 @@ impl Cell {
         );
         self.anchor.clone_from(&self.upos);
         self.stale = false;
+    }
+
+    /// Debug check: every entry's offset agrees with the wrapped positions.
+    #[cfg(debug_assertions)]
+    pub(crate) fn check_lists(&self, at: &str) {
+        for i in 0..self.pos.len() {
+            for nb in &self.nbrs[i] {
+                let j = nb.j as usize;
+                for k in 0..3 {
+                    let d = self.upos[j][k] - self.upos[i][k] + nb.shift[k];
+                    assert_eq!(
+                        (d - (self.pos[j][k] - self.pos[i][k])).rem_euclid(self.dims[k]),
+                        0,
+                        "{at}: entry {i} -> {j} axis {k}: d {d}, pos {} {}, dims {:?}",
+                        self.pos[i][k],
+                        self.pos[j][k],
+                        self.dims
+                    );
+                }
+            }
+        }
     }
 
     /// True when two listed bodies overlap.
@@ -500,6 +523,8 @@ impl Cell {
         }
         let mut rng = self.noise.order_rng(self.t);
         shuffle(&mut self.order, &mut rng);
+        #[cfg(debug_assertions)]
+        self.check_lists("step start");
         let mut moved = 0;
         for q in 0..self.order.len() {
             let i = self.order[q] as usize;
@@ -773,7 +798,7 @@ mod tests {
     /// A cell compressed to its target holds every grain whole, without overlap.
     #[test]
     fn compresses_to_the_target_without_overlap() {
-        let sp = spec(30, 3, 150, false);
+        let sp = spec(30, 3, 100, false);
         let mut cell = Cell::from_rsa(&CellParams::default(), &sp).unwrap();
         assert!(cell.dims()[0] > 30);
         let stop = cell.run(Some(sp.dims), &crate::progress::Silent);
@@ -781,8 +806,9 @@ mod tests {
         cell.check_no_overlap().unwrap();
         let r = cell.finish(stop);
         assert_eq!(r.dims, [30; 3]);
-        let (img, _) = r.rasterise(&vec![crate::phase::C3S; 150]);
+        assert_eq!(r.rejected_cuts, 0);
+        let (img, _) = r.rasterise(&vec![crate::phase::C3S; 100]);
         let solid = img.voxels.iter().filter(|&&v| v != 0).count();
-        assert_eq!(solid, 150 * 123);
+        assert_eq!(solid, 100 * 123);
     }
 }
