@@ -399,6 +399,7 @@ const BUILTIN: &[(&str, &str)] = &[
     ("cement140", include_str!("tables/cement140.json")),
     ("cement141", include_str!("tables/cement141.json")),
     ("cement152", include_str!("tables/cement152.json")),
+    ("cell-mono-r9", include_str!("tables/cell-mono-r9.json")),
     ("cell-cement140", include_str!("tables/cell-cement140.json")),
     ("cell-cement141", include_str!("tables/cell-cement141.json")),
     ("cell-cement152", include_str!("tables/cell-cement152.json")),

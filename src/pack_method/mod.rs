@@ -53,7 +53,7 @@ pub mod cell;
 #[cfg_attr(feature = "cli", derive(clap::ValueEnum))]
 #[serde(rename_all = "lowercase")]
 pub enum Protocol {
-    /// The periodic cell ([`cell`]): periodic in x, y and z, every planned grain.
+    /// The periodic cell: periodic in x, y and z, every planned grain.
     #[default]
     Cell,
     /// A box cut from the paper's walled bed (periodic in x and y only).

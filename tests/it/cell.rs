@@ -119,7 +119,7 @@ fn a_cell_paste_is_the_same_for_any_thread_count() {
         "--method",
         "pack",
         "--cof",
-        "1",
+        "0.3",
         "--seed",
         "7",
     ];

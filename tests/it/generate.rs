@@ -372,6 +372,8 @@ fn threads_reach_the_packing_engine() {
     let dir = scratch("pack-threads");
     run_ok(&[
         "generate",
+        "--protocol",
+        "bed",
         "--method",
         "pack",
         "--cof",

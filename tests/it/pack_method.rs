@@ -16,7 +16,15 @@ const MONO_R9: [&str; 6] = [
 ];
 
 fn generate(out: &Path, extra: &[&str]) -> std::process::Output {
-    let mut args = vec!["generate", "--out", out.to_str().unwrap(), "--quiet"];
+    // These cases are the bed protocol's (the box cut from a walled bed).
+    let mut args = vec![
+        "generate",
+        "--out",
+        out.to_str().unwrap(),
+        "--quiet",
+        "--protocol",
+        "bed",
+    ];
     args.extend_from_slice(extra);
     cempack(&args)
 }
@@ -417,6 +425,7 @@ max-diameter-um = 24
 size = 40
 wc = 0.35
 method = "auto"
+protocol = "bed"
 threads = 2
 "#;
     let o: cempack::pipeline::GenerateOptions =
@@ -435,6 +444,8 @@ threads = 2
     for threads in ["1", "2"] {
         let o = cempack(&[
             "generate",
+            "--protocol",
+            "bed",
             "--psd-model",
             "lognormal",
             "--median-um",
@@ -736,7 +747,9 @@ fn the_default_is_auto_and_finds_each_builtin_cement_table() {
         assert!(o.status.success(), "{}", stderr(&o));
         let text = String::from_utf8_lossy(&o.stdout);
         assert!(
-            text.contains(&format!("method auto: calibration table built-in {cement}")),
+            text.contains(&format!(
+                "method auto: calibration table built-in cell-{cement}"
+            )),
             "{text}"
         );
         // w/c 0.40 lies inside every cement table: the default job packs.
@@ -788,6 +801,7 @@ fn builtin_cement_tables_land_near_their_targets_in_a_smaller_box() {
         assert!(o.status.success(), "{cement}: {}", stderr(&o));
         let s = summary(&out);
         assert_eq!(s["packing"]["table"], format!("built-in {cement}"));
+        assert_eq!(s["packing"]["protocol"], "bed");
         let target = s["solid_fraction_target"].as_f64().unwrap();
         let achieved = s["solid_fraction"].as_f64().unwrap();
         // An 80^3 or 90^3 box holds few coarse grains: a looser bound than at 100^3.

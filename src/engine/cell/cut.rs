@@ -51,8 +51,6 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
     let n = cell.pos.len();
     // edges (u, v): a 0 at u forces a 0 at v; must_one, zero: the forced values.
     let mut edges: Vec<(u32, u32)> = Vec::new();
-    #[cfg(debug_assertions)]
-    let mut dbg_pairs = Vec::new();
     let mut must_one = vec![false; n];
     let mut zero = vec![false; n];
     let mut stack: Vec<u32> = Vec::new();
@@ -84,8 +82,6 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
             }
             // Bounds of `s_j - s_i` beyond [-1, 1] say nothing: s is 0 or 1.
             let (iu, ju) = (i as u32, j as u32);
-            #[cfg(debug_assertions)]
-            dbg_pairs.push((i, j, nb.shift, d, m, lo, hi));
             match hi {
                 h if h <= -1 => {
                     must_one[i] = true;
@@ -176,25 +172,6 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
             .expect("a cut without a listed overlap has none");
     }
     if cell.listed_overlap() {
-        #[cfg(debug_assertions)]
-        {
-            for &(i, j, shift0, d, m, lo, hi) in &dbg_pairs {
-                let x = i32::from(!zero[j]) - i32::from(!zero[i]);
-                let now: Vec<[i32; 3]> = cell.nbrs[i]
-                    .iter()
-                    .filter(|nb| nb.j as usize == j)
-                    .map(|nb| {
-                        std::array::from_fn(|k| cell.upos[j][k] - cell.upos[i][k] + nb.shift[k])
-                    })
-                    .collect();
-                let mut want = d;
-                want[axis] -= x + m;
-                if !now.contains(&want) || x < lo || x > hi {
-                    eprintln!("pair {i} {j}: shift0 {shift0:?} d {d:?} m {m} x {x} lo {lo} hi {hi} want {want:?} now {now:?} zero {} {} must_one {} {}", zero[i], zero[j], must_one[i], must_one[j]);
-                }
-            }
-            panic!("a cut left an overlap");
-        }
         // Never seen; kept so that a cut can never leave an overlap behind.
         cell.dims[axis] = l;
         (cell.pos, cell.upos) = saved;

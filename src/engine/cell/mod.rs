@@ -50,6 +50,7 @@
 mod cut;
 mod lists;
 pub mod order;
+mod start;
 
 use super::bed::{best_move, caged, force_factor, ALL_MOVES, AXIS_MOVES, INV_NORMS, MOVES_F64};
 use super::cache::PairCache;
@@ -314,7 +315,7 @@ impl Cell {
                 ));
             }
         }
-        let pos = rsa_start(&shapes, &shape_of, dims, params)?;
+        let pos = start::rsa_start(&shapes, &shape_of, dims, params)?;
         let vib = shapes
             .iter()
             .map(|s| params.contact.vibration * params.contact.gravity_force(s.diameter))
@@ -714,63 +715,6 @@ impl Cell {
                 .collect(),
         }
     }
-}
-
-/// Random sequential addition of every grain, largest first, into the periodic box.
-fn rsa_start(
-    shapes: &[Shape],
-    shape_of: &[usize],
-    dims: [i32; 3],
-    params: &CellParams,
-) -> Result<Vec<[i32; 3]>> {
-    use rand::Rng as _;
-    let mut rng = crate::rng::stream(params.contact.seed, "cell-rsa");
-    let len: usize = dims.iter().map(|&v| v as usize).product();
-    let mut occupied = vec![false; len];
-    let index = |v: [i32; 3]| -> usize {
-        let w: [i32; 3] = std::array::from_fn(|a| v[a].rem_euclid(dims[a]));
-        ((w[0] * dims[1] + w[1]) * dims[2] + w[2]) as usize
-    };
-    let bodies: Vec<Vec<[i32; 3]>> = shapes
-        .iter()
-        .map(|s| {
-            let mut v = Vec::new();
-            s.for_each_voxel(|o| v.push(o));
-            v
-        })
-        .collect();
-    let mut order: Vec<usize> = (0..shape_of.len()).collect();
-    // Largest first; grain order within a class kept (a stable sort).
-    order.sort_by_key(|&i| std::cmp::Reverse(shapes[shape_of[i]].volume));
-    let mut pos = vec![[0i32; 3]; shape_of.len()];
-    for i in order {
-        let body = &bodies[shape_of[i]];
-        let mut placed = false;
-        for _ in 0..params.contact.rsa_tries.max(1) {
-            let p: [i32; 3] = std::array::from_fn(|a| rng.random_range(0..dims[a]));
-            if body
-                .iter()
-                .all(|o| !occupied[index([p[0] + o[0], p[1] + o[1], p[2] + o[2]])])
-            {
-                for o in body {
-                    occupied[index([p[0] + o[0], p[1] + o[1], p[2] + o[2]])] = true;
-                }
-                pos[i] = p;
-                placed = true;
-                break;
-            }
-        }
-        if !placed {
-            return Err(Error::invalid(
-                "start-fraction",
-                format!(
-                    "RSA could not place grain {i} (diameter {} voxels) in the {}x{}x{} start box after {} tries",
-                    shapes[shape_of[i]].diameter, dims[0], dims[1], dims[2], params.contact.rsa_tries
-                ),
-            ));
-        }
-    }
-    Ok(pos)
 }
 
 /// Place the grains of `spec` in a start box and compress them: to `spec.dims` (or
