@@ -68,7 +68,7 @@ pub struct CellPlan {
 /// assert_eq!(c.spec.dims, [60, 60, 60]);
 /// ```
 pub fn cell_for(job: &Job, plan: &[PhasePlan], min_diameter: u32, seed: u64) -> Result<CellPlan> {
-    let mut packed: Vec<(u32, u32, Vec<(PhaseId, usize)>)> = Vec::new();
+    let mut packed: Vec<super::PackedClass> = Vec::new();
     let mut packed_voxels = 0u64;
     for p in plan {
         for c in p

@@ -146,7 +146,7 @@ fn mean_diameter(classes: &[(u32, u64)]) -> f64 {
 }
 
 /// A packed class: nominal diameter, shape size, grains per phase.
-type PackedClass = (u32, u32, Vec<(PhaseId, usize)>);
+pub(crate) type PackedClass = (u32, u32, Vec<(PhaseId, usize)>);
 
 /// Plan the bed of a job: which grains are packed, how tall the bed is, how many of each.
 ///

@@ -751,7 +751,7 @@ mod tests {
         let r = cell.finish(stop);
         assert_eq!(r.dims, [30; 3]);
         assert_eq!(r.rejected_cuts, 0);
-        let (img, _) = r.rasterise(&vec![crate::phase::C3S; 100]);
+        let (img, _) = r.rasterise(&[crate::phase::C3S; 100]);
         let solid = img.voxels.iter().filter(|&&v| v != 0).count();
         assert_eq!(solid, 100 * 123);
     }
