@@ -16,8 +16,9 @@ pub(super) fn rsa_start(
     let len: usize = dims.iter().map(|&v| v as usize).product();
     let mut occupied = vec![false; len];
     let index = |v: [i32; 3]| -> usize {
-        let w: [i32; 3] = std::array::from_fn(|a| v[a].rem_euclid(dims[a]));
-        ((w[0] * dims[1] + w[1]) * dims[2] + w[2]) as usize
+        // usize arithmetic: a start box may hold more than 2^31 voxels.
+        let w: [usize; 3] = std::array::from_fn(|a| v[a].rem_euclid(dims[a]) as usize);
+        (w[0] * dims[1] as usize + w[1]) * dims[2] as usize + w[2]
     };
     let bodies: Vec<Vec<[i32; 3]>> = shapes
         .iter()
