@@ -7,6 +7,8 @@
 //! - [`correlation`]: two-point correlation S(r) of any set of phases, radially
 //!   averaged, and the solid fraction along an axis;
 //! - [`surface`]: voxel faces shared with pore, per phase, and surface-area fractions;
+//! - [`periodicity`]: is the box seam-free? Grains crossing the wrap planes (wrap ratio)
+//!   and the solid fraction across them (seam statistic), per axis;
 //! - [`report`]: what an image holds, with the optional analyses (`cempack analyze`);
 //! - [`estimate`]: memory and time of a command on an image, from its header.
 
@@ -14,6 +16,7 @@ pub mod coordination;
 pub mod correlation;
 pub mod estimate;
 pub mod fft;
+pub mod periodicity;
 pub mod profile;
 pub mod report;
 pub mod rev;

@@ -10,6 +10,7 @@ mod generate;
 mod layout;
 mod pack;
 mod pack_method;
+mod periodicity;
 mod psd;
 mod render;
 mod spheres;
