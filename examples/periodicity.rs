@@ -72,6 +72,33 @@ fn main() {
         }
     }
 
+    // The same band statistic across every plane of the axis (the wrap is plane 0): the
+    // scatter of a band of this width in this image, against which the wrap's value is
+    // read (a seam stands out of it; density fluctuations of the paste do not).
+    let mut band_sd = Vec::new();
+    let mut band_rank = Vec::new();
+    for axis in 0..3 {
+        let n = l.dims[axis];
+        let mut solid = vec![0u64; n];
+        for i in 0..l.len() {
+            if img.voxels[i] != 0 {
+                solid[l.coords(i)[axis]] += 1;
+            }
+        }
+        let total: u64 = solid.iter().sum();
+        let per = (l.len() / n) as f64;
+        let stats: Vec<f64> = (0..n)
+            .map(|o| {
+                let b: u64 = (0..width).map(|j| solid[(o + n + j - width / 2) % n]).sum();
+                b as f64 / (width as f64 * per) - (total - b) as f64 / ((n - width) as f64 * per)
+            })
+            .collect();
+        let m = stats.iter().sum::<f64>() / n as f64;
+        let sd = (stats.iter().map(|v| (v - m).powi(2)).sum::<f64>() / n as f64).sqrt();
+        band_sd.push(sd);
+        // the fraction of planes whose band is looser than the wrap's
+        band_rank.push(stats.iter().filter(|&&v| v < stats[0]).count() as f64 / n as f64);
+    }
     let wrap: Vec<f64> = (0..3).map(|k| wrap_ratio(&pimg, k)).collect();
     let seams: Vec<f64> = (0..3).map(|k| seam(&img, k, width)).collect();
     println!(
@@ -84,6 +111,8 @@ fn main() {
             "wrap_ratio": wrap,
             "seam": seams,
             "seam_width": width,
+            "band_sd_over_planes": band_sd,
+            "wrap_band_rank": band_rank,
             "grains_checked": checked,
             "grains_not_whole": broken,
             "fines": fines,

@@ -124,7 +124,7 @@ fn a_box_cut_from_a_walled_bed_has_no_grain_across_the_z_wrap() {
         "--protocol",
         "bed",
         "--cof",
-        "0.3",
+        "2",
         "--seed",
         "4",
     ]);
