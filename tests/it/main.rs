@@ -13,6 +13,7 @@ mod layout;
 mod mix;
 mod pack;
 mod pack_method;
+mod periodicity;
 mod psd;
 mod render;
 mod spheres;
