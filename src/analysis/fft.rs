@@ -1,8 +1,9 @@
 //! A 3D complex FFT over a periodic box, in the lattice's memory order (z fastest).
 //!
 //! Built from rustfft's one-dimensional transforms along z, then y and x on transposed
-//! copies (the `transpose` crate), so every pass runs on contiguous lines. The
-//! transform runs on one thread, so its result does not depend on the thread count;
+//! copies (the `transpose` crate), so every pass runs on contiguous lines. The lines
+//! are shared among the threads of the current rayon pool; each line is transformed on
+//! its own, so the result does not depend on the thread count;
 //! rustfft chooses AVX/SSE/NEON code by CPU at run time, so the last bits may differ
 //! between machines with different instruction sets.
 
@@ -100,29 +101,53 @@ impl Fft3 {
     }
 
     fn run(&self, data: &mut [Complex64], plans: &[Arc<dyn Fft<f64>>; 3]) {
+        use rayon::prelude::*;
         assert_eq!(data.len(), self.len(), "FFT buffer of the wrong size");
         let [nx, ny, nz] = self.dims;
         if self.is_empty() {
             return;
         }
-        // z: contiguous lines.
-        let mut scratch = vec![Complex64::default(); plans[2].get_inplace_scratch_len()];
-        plans[2].process_with_scratch(data, &mut scratch);
+        // Every line is transformed on its own, so the result is the same whichever
+        // thread of the current rayon pool does it, in whatever order.
+        let scratch =
+            |p: &Arc<dyn Fft<f64>>| vec![Complex64::default(); p.get_inplace_scratch_len()];
+        // z: contiguous lines, a plane of them per task.
+        data.par_chunks_mut(ny * nz).for_each_init(
+            || scratch(&plans[2]),
+            |s, plane| plans[2].process_with_scratch(plane, s),
+        );
         // y: transpose each x plane (ny x nz) so that y lines are contiguous.
-        let mut block = vec![Complex64::default(); ny * nz];
-        let mut scratch = vec![Complex64::default(); plans[1].get_inplace_scratch_len()];
-        for x in 0..nx {
-            let plane = &mut data[x * ny * nz..(x + 1) * ny * nz];
-            transpose::transpose(plane, &mut block, nz, ny);
-            plans[1].process_with_scratch(&mut block, &mut scratch);
-            transpose::transpose(&block, plane, ny, nz);
+        data.par_chunks_mut(ny * nz).for_each_init(
+            || (vec![Complex64::default(); ny * nz], scratch(&plans[1])),
+            |(block, s), plane| {
+                transpose::transpose(plane, block, nz, ny);
+                plans[1].process_with_scratch(block, s);
+                transpose::transpose(block, plane, ny, nz);
+            },
+        );
+        // x: lines of stride ny*nz, gathered a batch of neighbouring ones at a time (each
+        // x row of the batch is contiguous in memory) into one contiguous buffer.
+        const BATCH: usize = 32;
+        let stride = ny * nz;
+        let mut buf = vec![Complex64::default(); BATCH * nx];
+        let mut s = scratch(&plans[0]);
+        let mut j0 = 0;
+        while j0 < stride {
+            let b = BATCH.min(stride - j0);
+            for x in 0..nx {
+                let row = &data[x * stride + j0..x * stride + j0 + b];
+                for (k, v) in row.iter().enumerate() {
+                    buf[k * nx + x] = *v;
+                }
+            }
+            plans[0].process_with_scratch(&mut buf[..b * nx], &mut s);
+            for x in 0..nx {
+                let row = &mut data[x * stride + j0..x * stride + j0 + b];
+                for (k, v) in row.iter_mut().enumerate() {
+                    *v = buf[k * nx + x];
+                }
+            }
+            j0 += b;
         }
-        drop(block);
-        // x: transpose the whole box (nx x ny*nz) so that x lines are contiguous.
-        let mut all = vec![Complex64::default(); nx * ny * nz];
-        let mut scratch = vec![Complex64::default(); plans[0].get_inplace_scratch_len()];
-        transpose::transpose(data, &mut all, ny * nz, nx);
-        plans[0].process_with_scratch(&mut all, &mut scratch);
-        transpose::transpose(&all, data, nx, ny * nz);
     }
 }

@@ -841,7 +841,11 @@ fn run_split(
                 let (xi, alpha) = fit_field(&lc, &sp, &aim, p, r_fit);
                 let z = field::filtered(fft, dims, |d| (-(d / xi).powf(alpha)).exp(), &noise);
                 let mut ord = candidates.clone();
-                ord.sort_unstable_by(|&a, &b| z[b].total_cmp(&z[a]).then(a.cmp(&b)));
+                // A total order (ties by index): the same for any thread count.
+                {
+                    use rayon::slice::ParallelSliceMut as _;
+                    ord.par_sort_unstable_by(|&a, &b| z[b].total_cmp(&z[a]).then(a.cmp(&b)));
+                }
                 drop(z);
                 let out = place(img, &ord);
                 let m_ind: Vec<f64> = img

@@ -393,22 +393,25 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         Method::Rsa => (generate::place(&job, plan, progress)?, None, None),
         Method::Pack | Method::Auto => pack_or_auto(o, &job, plan, progress)?,
     };
-    let clinker_report = match &cement.clinker {
-        Some((data, _)) => Some(crate::clinker::distribute_with_particles(
-            &mut g.placement.phases,
-            &g.placement.particles_image,
-            data,
-            crate::rng::derive_seed(job.seed, "clinker"),
-            progress,
-        )?),
-        None => None,
-    };
-    generate::write_images(&g, &out, o.threads)?;
-    // The exporters' parallel compression runs on a pool of the job's thread budget.
+    // The clinker split's transforms and sorts and the exporters' parallel compression
+    // run on a pool of the job's thread budget (their results do not depend on it).
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(o.threads)
         .build()
         .map_err(|e| Error::invalid("--threads", e.to_string()))?;
+    let clinker_report = match &cement.clinker {
+        Some((data, _)) => Some(pool.install(|| {
+            crate::clinker::distribute_with_particles(
+                &mut g.placement.phases,
+                &g.placement.particles_image,
+                data,
+                crate::rng::derive_seed(job.seed, "clinker"),
+                progress,
+            )
+        })?),
+        None => None,
+    };
+    generate::write_images(&g, &out, o.threads)?;
     let mut exported = Vec::new();
     for &f in &formats {
         let files = pool.install(|| {
