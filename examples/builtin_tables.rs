@@ -3,7 +3,7 @@
 //! default pack-method settings, the cofs of `cempack::pack_method::CALIBRATION_COFS`, two
 //! seeds each.
 //!
-//! `cargo run --release --example builtin_tables -- [NAME ...]` (default: all four)
+//! `cargo run --release --example builtin_tables -- [--cell [--size N]] [NAME ...]` (default: all four)
 //! writes `src/tables/NAME.json`; then rebuild. With `--cell` the tables of the periodic
 //! cell (`src/tables/cell-NAME.json`: the job's own 100^3 grains, mono-r9 in a 200^3
 //! cell (L = 11 d), compressed until they jam, at `cell::CALIBRATION_COFS`, two seeds). Takes ~1 CPU-minute per run for the
@@ -44,6 +44,13 @@ fn main() {
     args.retain(|a| a != "--rekey");
     let cell = args.iter().any(|a| a == "--cell");
     args.retain(|a| a != "--cell");
+    // `--size N`: a cell table for an N^3 box of the same cement (`cell-NAME-N`; the
+    // grains of a larger box reach larger diameters, so its grains key differs).
+    let size: Option<usize> = args.iter().position(|a| a == "--size").map(|k| {
+        let v = args[k + 1].parse().expect("--size N");
+        args.drain(k..k + 2);
+        v
+    });
     let names: Vec<String> = if args.is_empty() {
         cempack::calibrate::builtin_names()
             .iter()
@@ -62,7 +69,11 @@ fn main() {
     }
     for name in names {
         let (mut job, label) = job(&name);
-        let file = if cell {
+        let file = if let Some(n) = size {
+            assert!(cell, "--size is for --cell tables");
+            job.lattice.dims = [n, n, n];
+            format!("cell-{name}-{n}")
+        } else if cell {
             format!("cell-{name}")
         } else {
             name.clone()

@@ -65,14 +65,17 @@ impl TwoPoint {
 /// ```
 pub fn autocorrelation(fft: &Fft3, field: &[f64]) -> Vec<f64> {
     let n = field.len();
-    let mut buf: Vec<Complex64> = field.iter().map(|&v| Complex64::new(v, 0.0)).collect();
-    fft.forward(&mut buf);
+    // A real field: half the spectrum holds it all.
+    let mut buf = fft.forward_real(field);
     for v in buf.iter_mut() {
         *v = Complex64::new(v.norm_sqr(), 0.0);
     }
-    fft.inverse(&mut buf);
     let s = 1.0 / n as f64;
-    buf.iter().map(|v| v.re * s).collect()
+    let mut out = fft.inverse_real(buf);
+    for v in out.iter_mut() {
+        *v *= s;
+    }
+    out
 }
 
 /// The periodic (minimum-image) length in voxels of the offset stored at index `i`.

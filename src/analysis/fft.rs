@@ -16,6 +16,9 @@ pub struct Fft3 {
     dims: [usize; 3],
     forward: [Arc<dyn Fft<f64>>; 3],
     inverse: [Arc<dyn Fft<f64>>; 3],
+    /// Real-to-complex and back along z (the `realfft` crate) for real fields.
+    r2c: Arc<dyn realfft::RealToComplex<f64>>,
+    c2r: Arc<dyn realfft::ComplexToReal<f64>>,
 }
 
 impl std::fmt::Debug for Fft3 {
@@ -43,10 +46,13 @@ impl Fft3 {
             p.plan_fft_inverse(dims[1].max(1)),
             p.plan_fft_inverse(dims[2].max(1)),
         ];
+        let mut rp = realfft::RealFftPlanner::<f64>::new();
         Fft3 {
             dims,
             forward,
             inverse,
+            r2c: rp.plan_fft_forward(dims[2].max(1)),
+            c2r: rp.plan_fft_inverse(dims[2].max(1)),
         }
     }
 
@@ -100,35 +106,133 @@ impl Fft3 {
         }
     }
 
+    /// Length of the half spectrum of a real field: `nx * ny * (nz / 2 + 1)`.
+    ///
+    /// ```
+    /// assert_eq!(cempack::analysis::fft::Fft3::new([4, 3, 6]).half_len(), 4 * 3 * 4);
+    /// ```
+    pub fn half_len(&self) -> usize {
+        self.dims[0] * self.dims[1] * (self.dims[2] / 2 + 1)
+    }
+
+    /// Forward transform of a real field (no scaling): the half spectrum, the
+    /// non-negative z frequencies `0..=nz/2` of every (x, y) frequency, z fastest. The
+    /// other half is the complex conjugate at the opposite frequency. About half the
+    /// work of [`Fft3::forward`].
+    ///
+    /// ```
+    /// use rustfft::num_complex::Complex64;
+    /// let f = cempack::analysis::fft::Fft3::new([3, 4, 5]);
+    /// let x: Vec<f64> = (0..60).map(|i| (i * i % 7) as f64).collect();
+    /// let h = f.forward_real(&x);
+    /// let mut c: Vec<Complex64> = x.iter().map(|&v| Complex64::new(v, 0.0)).collect();
+    /// f.forward(&mut c);
+    /// // (x, y, kz) of the half spectrum is (x, y, kz) of the full one.
+    /// assert!((h[(1 * 4 + 2) * 3 + 2] - c[(1 * 4 + 2) * 5 + 2]).norm() < 1e-9);
+    /// ```
+    pub fn forward_real(&self, data: &[f64]) -> Vec<Complex64> {
+        use rayon::prelude::*;
+        assert_eq!(data.len(), self.len(), "FFT buffer of the wrong size");
+        let [_, _, nz] = self.dims;
+        let h = nz / 2 + 1;
+        let mut out = vec![Complex64::default(); self.half_len()];
+        if self.is_empty() {
+            return out;
+        }
+        out.par_chunks_mut(h)
+            .zip(data.par_chunks(nz))
+            .for_each_init(
+                || (vec![0.0f64; nz], self.r2c.make_scratch_vec()),
+                |(line, s), (o, x)| {
+                    line.copy_from_slice(x);
+                    self.r2c
+                        .process_with_scratch(line, o, s)
+                        .expect("r2c lengths");
+                },
+            );
+        self.yx(&mut out, h, &self.forward);
+        out
+    }
+
+    /// Inverse of [`Fft3::forward_real`], scaled by 1/N: the real field of a half
+    /// spectrum (the imaginary parts that a real field's spectrum has as zero, at z
+    /// frequency 0 and nz/2, are taken as zero).
+    ///
+    /// ```
+    /// let f = cempack::analysis::fft::Fft3::new([3, 4, 6]);
+    /// let x: Vec<f64> = (0..72).map(|i| (i * 5 % 11) as f64).collect();
+    /// let back = f.inverse_real(f.forward_real(&x));
+    /// assert!(back.iter().zip(&x).all(|(a, b)| (a - b).abs() < 1e-9));
+    /// ```
+    pub fn inverse_real(&self, mut spec: Vec<Complex64>) -> Vec<f64> {
+        use rayon::prelude::*;
+        assert_eq!(
+            spec.len(),
+            self.half_len(),
+            "half spectrum of the wrong size"
+        );
+        let [_, _, nz] = self.dims;
+        let h = nz / 2 + 1;
+        let mut out = vec![0.0f64; self.len()];
+        if self.is_empty() {
+            return out;
+        }
+        self.yx(&mut spec, h, &self.inverse);
+        let scale = 1.0 / self.len() as f64;
+        out.par_chunks_mut(nz)
+            .zip(spec.par_chunks_mut(h))
+            .for_each_init(
+                || self.c2r.make_scratch_vec(),
+                |s, (o, line)| {
+                    line[0].im = 0.0;
+                    if nz % 2 == 0 {
+                        line[h - 1].im = 0.0;
+                    }
+                    self.c2r
+                        .process_with_scratch(line, o, s)
+                        .expect("c2r lengths");
+                    for v in o.iter_mut() {
+                        *v *= scale;
+                    }
+                },
+            );
+        out
+    }
+
     fn run(&self, data: &mut [Complex64], plans: &[Arc<dyn Fft<f64>>; 3]) {
         use rayon::prelude::*;
         assert_eq!(data.len(), self.len(), "FFT buffer of the wrong size");
-        let [nx, ny, nz] = self.dims;
+        let [_, ny, nz] = self.dims;
         if self.is_empty() {
             return;
         }
         // Every line is transformed on its own, so the result is the same whichever
         // thread of the current rayon pool does it, in whatever order.
-        let scratch =
-            |p: &Arc<dyn Fft<f64>>| vec![Complex64::default(); p.get_inplace_scratch_len()];
         // z: contiguous lines, a plane of them per task.
         data.par_chunks_mut(ny * nz).for_each_init(
             || scratch(&plans[2]),
             |s, plane| plans[2].process_with_scratch(plane, s),
         );
-        // y: transpose each x plane (ny x nz) so that y lines are contiguous.
-        data.par_chunks_mut(ny * nz).for_each_init(
-            || (vec![Complex64::default(); ny * nz], scratch(&plans[1])),
+        self.yx(data, nz, plans);
+    }
+
+    /// The y and x passes over a box of `nx x ny x inner` (inner fastest).
+    fn yx(&self, data: &mut [Complex64], inner: usize, plans: &[Arc<dyn Fft<f64>>; 3]) {
+        use rayon::prelude::*;
+        let [nx, ny, _] = self.dims;
+        // y: transpose each x plane (ny x inner) so that y lines are contiguous.
+        data.par_chunks_mut(ny * inner).for_each_init(
+            || (vec![Complex64::default(); ny * inner], scratch(&plans[1])),
             |(block, s), plane| {
-                transpose::transpose(plane, block, nz, ny);
+                transpose::transpose(plane, block, inner, ny);
                 plans[1].process_with_scratch(block, s);
-                transpose::transpose(block, plane, ny, nz);
+                transpose::transpose(block, plane, ny, inner);
             },
         );
-        // x: lines of stride ny*nz, gathered a batch of neighbouring ones at a time (each
-        // x row of the batch is contiguous in memory) into one contiguous buffer.
+        // x: lines of stride ny*inner, gathered a batch of neighbouring ones at a time
+        // (each x row of the batch is contiguous in memory) into one contiguous buffer.
         const BATCH: usize = 32;
-        let stride = ny * nz;
+        let stride = ny * inner;
         let mut buf = vec![Complex64::default(); BATCH * nx];
         let mut s = scratch(&plans[0]);
         let mut j0 = 0;
@@ -150,4 +254,9 @@ impl Fft3 {
             j0 += b;
         }
     }
+}
+
+/// Scratch space of one plan.
+fn scratch(p: &Arc<dyn Fft<f64>>) -> Vec<Complex64> {
+    vec![Complex64::default(); p.get_inplace_scratch_len()]
 }

@@ -95,13 +95,10 @@ impl LevelCut {
     }
 }
 
-/// The FFT of white Gaussian noise over the box.
+/// The FFT of white Gaussian noise over the box (its half spectrum, [`Fft3::forward_real`]).
 pub(crate) fn noise_spectrum(fft: &Fft3, rng: &mut Rng) -> Vec<Complex64> {
-    let mut w: Vec<Complex64> = (0..fft.len())
-        .map(|_| Complex64::new(StandardNormal.sample(rng), 0.0))
-        .collect();
-    fft.forward(&mut w);
-    w
+    let w: Vec<f64> = (0..fft.len()).map(|_| StandardNormal.sample(rng)).collect();
+    fft.forward_real(&w)
 }
 
 /// A zero-mean Gaussian field over the periodic box whose covariance is
@@ -118,22 +115,23 @@ pub(crate) fn filtered(
     // rho depends on the squared length only: evaluate it once per value.
     let mut cache: Vec<f64> =
         vec![f64::NAN; (dims[0] * dims[0] + dims[1] * dims[1] + dims[2] * dims[2]) / 4 + 1];
-    let mut spec: Vec<Complex64> = (0..n)
+    let cov: Vec<f64> = (0..n)
         .map(|i| {
             let d = offset_length(dims, i);
             let k = (d * d).round() as usize;
             if cache[k].is_nan() {
                 cache[k] = rho(d);
             }
-            Complex64::new(cache[k], 0.0)
+            cache[k]
         })
         .collect();
-    fft.forward(&mut spec);
+    // Real fields throughout: half spectra (`Fft3::forward_real`).
+    let mut spec = fft.forward_real(&cov);
+    drop(cov);
     for (v, w) in spec.iter_mut().zip(noise) {
         *v = *w * v.re.max(0.0).sqrt();
     }
-    fft.inverse(&mut spec);
-    spec.iter().map(|v| v.re).collect()
+    fft.inverse_real(spec)
 }
 
 #[cfg(test)]
