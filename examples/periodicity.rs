@@ -63,11 +63,22 @@ fn main() {
     // Phase counts against the plan.
     let counts = img.counts();
     let mut off = Vec::new();
+    // With clinker phases the plan's cement (phase 1) is split after packing: its
+    // target is the sum of the clinker phases' voxels.
+    let clinker_ids: Vec<usize> = summary["clinker"]["phases"]
+        .as_array()
+        .map(|v| v.iter().filter_map(|p| p["id"].as_u64()).map(|i| i as usize).collect())
+        .unwrap_or_default();
     for ph in summary["phases"].as_array().unwrap() {
         if let Some(t) = ph["target_voxels"].as_u64() {
             let id = ph["id"].as_u64().unwrap() as usize;
-            if counts[id] != t {
-                off.push(format!("{}: {} vs {}", ph["name"], counts[id], t));
+            let have = if id == 1 && !clinker_ids.is_empty() {
+                clinker_ids.iter().map(|&k| counts[k]).sum()
+            } else {
+                counts[id]
+            };
+            if have != t {
+                off.push(format!("{}: {} vs {}", ph["name"], have, t));
             }
         }
     }

@@ -403,6 +403,7 @@ const BUILTIN: &[(&str, &str)] = &[
     ("cell-cement140", include_str!("tables/cell-cement140.json")),
     ("cell-cement141", include_str!("tables/cell-cement141.json")),
     ("cell-cement152", include_str!("tables/cell-cement152.json")),
+    ("cell-cement140-200", include_str!("tables/cell-cement140-200.json")),
 ];
 
 /// The value of option `--key` in `options`, given as `--key=value` or `--key value`
@@ -499,12 +500,40 @@ pub fn builtin_for_protocol(
     min_diameter: Option<u32>,
     cell: bool,
 ) -> Option<(&'static str, CalibrationTable)> {
-    BUILTIN.iter().find_map(|b| {
-        let t: CalibrationTable = serde_json::from_str(b.1).ok()?;
-        let same_min = t.min_diameter.is_none() || t.min_diameter == min_diameter;
-        (t.grains_key.as_deref() == Some(key) && same_min && t.is_cell() == cell)
-            .then_some((b.0, t))
-    })
+    builtin_for_box(key, min_diameter, cell, None)
+}
+
+/// [`builtin_for_protocol`] for a job's box: among the tables for the same grains, the
+/// one made in a box of `dims` if there is one (the jam of a finite cell depends on its
+/// size against the largest grains), else the first.
+///
+/// ```
+/// let t = cempack::calibrate::builtin("cell-cement140").unwrap();
+/// let key = t.grains_key.clone().unwrap();
+/// let pick = |d| cempack::calibrate::builtin_for_box(&key, Some(5), true, Some(d)).unwrap().0;
+/// assert_eq!(pick([100, 100, 100]), "cell-cement140");
+/// assert_eq!(pick([200, 200, 200]), "cell-cement140-200");
+/// assert_eq!(pick([150, 150, 150]), "cell-cement140");
+/// ```
+pub fn builtin_for_box(
+    key: &str,
+    min_diameter: Option<u32>,
+    cell: bool,
+    dims: Option<[usize; 3]>,
+) -> Option<(&'static str, CalibrationTable)> {
+    let found: Vec<(&'static str, CalibrationTable)> = BUILTIN
+        .iter()
+        .filter_map(|b| {
+            let t: CalibrationTable = serde_json::from_str(b.1).ok()?;
+            let same_min = t.min_diameter.is_none() || t.min_diameter == min_diameter;
+            (t.grains_key.as_deref() == Some(key) && same_min && t.is_cell() == cell)
+                .then_some((b.0, t))
+        })
+        .collect();
+    let k = dims
+        .and_then(|d| found.iter().position(|(_, t)| t.dims == Some(d)))
+        .unwrap_or(0);
+    found.into_iter().nth(k)
 }
 
 /// Mean and sample standard deviation.

@@ -861,7 +861,12 @@ pub fn find_table(
     }
     let key = grains_key_for(job, plan, m.min_diameter)?;
     if let Some((name, t)) =
-        crate::calibrate::builtin_for_protocol(&key, Some(m.min_diameter), is_cell)
+        crate::calibrate::builtin_for_box(
+            &key,
+            Some(m.min_diameter),
+            is_cell,
+            Some(job.lattice.dims),
+        )
     {
         if fits(&t) {
             return Ok(Some((t, TableOrigin::Builtin(name))));

@@ -642,6 +642,27 @@ impl Cell {
 
     /// The result: particles, measures and the bodies for rasterising.
     pub fn finish(mut self, stop: CellStop) -> CellResult {
+        // The last cut along each axis squeezed the grains at that axis' wrap plane (the
+        // cut's solution moves every grain it can, so its slack is taken where the wrap
+        // is) and the cell stopped right after it, with no moves to relax the squeeze. A
+        // last random translation along every axis, which changes nothing in a periodic
+        // cell, puts the image's faces anywhere, so that they are not special.
+        {
+            use rand::Rng as _;
+            let t: [i32; 3] = std::array::from_fn(|a| self.cut_rng.random_range(0..self.dims[a]));
+            for ((p, u), an) in self
+                .pos
+                .iter_mut()
+                .zip(self.upos.iter_mut())
+                .zip(self.anchor.iter_mut())
+            {
+                for a in 0..3 {
+                    p[a] = (p[a] + t[a]) % self.dims[a];
+                    u[a] += t[a];
+                    an[a] += t[a];
+                }
+            }
+        }
         self.rebuild();
         let n = self.pos.len();
         let shapes = &self.cache.shapes;
