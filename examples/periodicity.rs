@@ -67,7 +67,12 @@ fn main() {
     // target is the sum of the clinker phases' voxels.
     let clinker_ids: Vec<usize> = summary["clinker"]["phases"]
         .as_array()
-        .map(|v| v.iter().filter_map(|p| p["id"].as_u64()).map(|i| i as usize).collect())
+        .map(|v| {
+            v.iter()
+                .filter_map(|p| p["id"].as_u64())
+                .map(|i| i as usize)
+                .collect()
+        })
         .unwrap_or_default();
     for ph in summary["phases"].as_array().unwrap() {
         if let Some(t) = ph["target_voxels"].as_u64() {

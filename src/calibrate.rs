@@ -403,7 +403,10 @@ const BUILTIN: &[(&str, &str)] = &[
     ("cell-cement140", include_str!("tables/cell-cement140.json")),
     ("cell-cement141", include_str!("tables/cell-cement141.json")),
     ("cell-cement152", include_str!("tables/cell-cement152.json")),
-    ("cell-cement140-200", include_str!("tables/cell-cement140-200.json")),
+    (
+        "cell-cement140-200",
+        include_str!("tables/cell-cement140-200.json"),
+    ),
 ];
 
 /// The value of option `--key` in `options`, given as `--key=value` or `--key value`

@@ -860,14 +860,12 @@ pub fn find_table(
         return Ok(Some((t, TableOrigin::File(p.to_path_buf()))));
     }
     let key = grains_key_for(job, plan, m.min_diameter)?;
-    if let Some((name, t)) =
-        crate::calibrate::builtin_for_box(
-            &key,
-            Some(m.min_diameter),
-            is_cell,
-            Some(job.lattice.dims),
-        )
-    {
+    if let Some((name, t)) = crate::calibrate::builtin_for_box(
+        &key,
+        Some(m.min_diameter),
+        is_cell,
+        Some(job.lattice.dims),
+    ) {
         if fits(&t) {
             return Ok(Some((t, TableOrigin::Builtin(name))));
         }
