@@ -53,13 +53,26 @@ fn a_packed_cell_paste_wraps_on_every_axis_with_whole_grains_and_exact_phases() 
         assert!(sm.abs() < 0.1, "axis {axis}: seam {sm}");
     }
 
-    // Every phase has its planned voxels.
+    // Every phase has its planned voxels; the cement (phase 1) is split into the
+    // built-in cement's clinker phases after packing, so they hold its planned total.
     let counts = img.counts();
+    let clinker: Vec<usize> = s["clinker"]["phases"]
+        .as_array()
+        .expect("the default job carries clinker phases")
+        .iter()
+        .map(|p| p["id"].as_u64().unwrap() as usize)
+        .collect();
+    assert!(clinker.len() >= 4, "{}", s["clinker"]);
     let mut planned = 0;
     for ph in s["phases"].as_array().unwrap() {
         if let Some(t) = ph["target_voxels"].as_u64() {
             let id = ph["id"].as_u64().unwrap() as usize;
-            assert_eq!(counts[id], t, "phase {}", ph["name"]);
+            let have: u64 = if id == 1 {
+                clinker.iter().map(|&k| counts[k]).sum()
+            } else {
+                counts[id]
+            };
+            assert_eq!(have, t, "phase {}", ph["name"]);
             planned += 1;
         }
     }
