@@ -394,9 +394,12 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         Method::Pack | Method::Auto => pack_or_auto(o, &job, plan, progress)?,
     };
     // The clinker split's transforms and sorts and the exporters' parallel compression
-    // run on a pool of the job's thread budget (their results do not depend on it).
+    // run on a pool of the job's thread budget (their results do not depend on it). The
+    // calling thread is the pool's first: with one thread the work stays on it (and on
+    // its heap arena: no second arena's pages in the peak memory).
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(o.threads)
+        .use_current_thread()
         .build()
         .map_err(|e| Error::invalid("--threads", e.to_string()))?;
     let clinker_report = match &cement.clinker {
