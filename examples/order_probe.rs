@@ -78,9 +78,11 @@ fn main() {
         );
         (r.packing_fraction, c, r.dims, [true; 3], None)
     } else {
-        let mut p = PackParams::default();
-        p.cof = cof;
-        p.seed = seed;
+        let p = PackParams {
+            cof,
+            seed,
+            ..Default::default()
+        };
         // A base of about 11 d, RSA-loose start four times as tall as the packed bed.
         let side = (11.0 * d).round() as usize;
         let h = (4.0 * count as f64 * vol / 0.6 / (side * side) as f64).ceil() as usize;
