@@ -19,7 +19,7 @@
 //!    plane), then every grain gets a shift `s_i` in {0, 1} such that with
 //!    `c <- (c - s_i) mod (L - 1)` no two bodies overlap. For each interacting pair the
 //!    admissible `s_j - s_i` is an interval computed from the exact pair tests; the
-//!    constraints are difference constraints, solved in linear time (see [`cut`]). They
+//!    constraints are difference constraints, solved in linear time (see `src/engine/cell/cut.rs`). They
 //!    have no solution exactly when a chain of touching contacts wraps around the cell
 //!    along the axis: the axis is jammed for now.
 //! 4. The stop: the target box is reached, or every axis failed `patience` cuts in a
