@@ -3,7 +3,7 @@
 # its targets at 100^3: the three built-in cements at w/c 0.25, 0.30, 0.40, 0.50, 0.60 (the
 # range of real pastes) with their
 # built-in cell tables, mono r = 9 at three solid fractions, and an unseen PSD
-# (Rosin-Rammler x0 = 15 um, n = 1.1) calibrated on the fly into a fresh cache folder
+# (Rosin-Rammler x0 = 15 um, n = 1.1, tail folded at 40 um) calibrated on the fly into a fresh cache folder
 # (its first run includes the calibration, its second reuses the cached table).
 # Per run: target vs achieved solid fraction and w/c, stages, cof predicted by the table
 # and used, seconds, peak RSS.
@@ -41,7 +41,7 @@ for sf in 0.40 0.50 0.58; do run mono-r9 "solid fraction $sf" "${MONO[@]}" --sol
 for c in cement140 cement141 cement152; do
   for wc in 0.25 0.30 0.40 0.50 0.60; do run "$c" "w/c $wc" --psd "$c" --wc "$wc"; done
 done
-RR=(--psd-model rosin-rammler --x0-um 15 --n 1.1)
+RR=(--psd-model rosin-rammler --x0-um 15 --n 1.1 --max-diameter-um 40)
 run rosin-rammler "w/c 0.40 (calibrates)" "${RR[@]}" --wc 0.40
 run rosin-rammler "w/c 0.40 (cached)" "${RR[@]}" --wc 0.40
 run rosin-rammler "w/c 0.50" "${RR[@]}" --wc 0.50

@@ -1,9 +1,10 @@
 //! A 3D complex FFT over a periodic box, in the lattice's memory order (z fastest).
 //!
 //! Built from rustfft's one-dimensional transforms along z, then y and x on transposed
-//! copies (the `transpose` crate), so every pass runs on contiguous lines. The lines
-//! are shared among the threads of the current rayon pool; each line is transformed on
-//! its own, so the result does not depend on the thread count;
+//! copies (the `transpose` crate), so every pass runs on contiguous lines. Called inside
+//! a rayon pool (`ThreadPool::install`), the lines are shared among its threads; else
+//! they run on the calling thread. Each line is transformed on its own, so the result
+//! does not depend on the thread count;
 //! rustfft chooses AVX/SSE/NEON code by CPU at run time, so the last bits may differ
 //! between machines with different instruction sets.
 
@@ -131,7 +132,6 @@ impl Fft3 {
     /// assert!((h[(1 * 4 + 2) * 3 + 2] - c[(1 * 4 + 2) * 5 + 2]).norm() < 1e-9);
     /// ```
     pub fn forward_real(&self, data: &[f64]) -> Vec<Complex64> {
-        use rayon::prelude::*;
         assert_eq!(data.len(), self.len(), "FFT buffer of the wrong size");
         let [_, _, nz] = self.dims;
         let h = nz / 2 + 1;
@@ -139,17 +139,17 @@ impl Fft3 {
         if self.is_empty() {
             return out;
         }
-        out.par_chunks_mut(h)
-            .zip(data.par_chunks(nz))
-            .for_each_init(
-                || (vec![0.0f64; nz], self.r2c.make_scratch_vec()),
-                |(line, s), (o, x)| {
-                    line.copy_from_slice(x);
-                    self.r2c
-                        .process_with_scratch(line, o, s)
-                        .expect("r2c lengths");
-                },
-            );
+        each_chunk(
+            &mut out,
+            h,
+            || (vec![0.0f64; nz], self.r2c.make_scratch_vec()),
+            |(line, s), k, o| {
+                line.copy_from_slice(&data[k * nz..(k + 1) * nz]);
+                self.r2c
+                    .process_with_scratch(line, o, s)
+                    .expect("r2c lengths");
+            },
+        );
         self.yx(&mut out, h, &self.forward);
         out
     }
@@ -165,7 +165,6 @@ impl Fft3 {
     /// assert!(back.iter().zip(&x).all(|(a, b)| (a - b).abs() < 1e-9));
     /// ```
     pub fn inverse_real(&self, mut spec: Vec<Complex64>) -> Vec<f64> {
-        use rayon::prelude::*;
         assert_eq!(
             spec.len(),
             self.half_len(),
@@ -179,51 +178,53 @@ impl Fft3 {
         }
         self.yx(&mut spec, h, &self.inverse);
         let scale = 1.0 / self.len() as f64;
-        out.par_chunks_mut(nz)
-            .zip(spec.par_chunks_mut(h))
-            .for_each_init(
-                || self.c2r.make_scratch_vec(),
-                |s, (o, line)| {
-                    line[0].im = 0.0;
-                    if nz % 2 == 0 {
-                        line[h - 1].im = 0.0;
-                    }
-                    self.c2r
-                        .process_with_scratch(line, o, s)
-                        .expect("c2r lengths");
-                    for v in o.iter_mut() {
-                        *v *= scale;
-                    }
-                },
-            );
+        let spec = &spec;
+        each_chunk(
+            &mut out,
+            nz,
+            || (vec![Complex64::default(); h], self.c2r.make_scratch_vec()),
+            |(line, s), k, o| {
+                line.copy_from_slice(&spec[k * h..(k + 1) * h]);
+                line[0].im = 0.0;
+                if nz % 2 == 0 {
+                    line[h - 1].im = 0.0;
+                }
+                self.c2r
+                    .process_with_scratch(line, o, s)
+                    .expect("c2r lengths");
+                for v in o.iter_mut() {
+                    *v *= scale;
+                }
+            },
+        );
         out
     }
 
     fn run(&self, data: &mut [Complex64], plans: &[Arc<dyn Fft<f64>>; 3]) {
-        use rayon::prelude::*;
         assert_eq!(data.len(), self.len(), "FFT buffer of the wrong size");
         let [_, ny, nz] = self.dims;
         if self.is_empty() {
             return;
         }
-        // Every line is transformed on its own, so the result is the same whichever
-        // thread of the current rayon pool does it, in whatever order.
         // z: contiguous lines, a plane of them per task.
-        data.par_chunks_mut(ny * nz).for_each_init(
+        each_chunk(
+            data,
+            ny * nz,
             || scratch(&plans[2]),
-            |s, plane| plans[2].process_with_scratch(plane, s),
+            |s, _, plane| plans[2].process_with_scratch(plane, s),
         );
         self.yx(data, nz, plans);
     }
 
     /// The y and x passes over a box of `nx x ny x inner` (inner fastest).
     fn yx(&self, data: &mut [Complex64], inner: usize, plans: &[Arc<dyn Fft<f64>>; 3]) {
-        use rayon::prelude::*;
         let [nx, ny, _] = self.dims;
         // y: transpose each x plane (ny x inner) so that y lines are contiguous.
-        data.par_chunks_mut(ny * inner).for_each_init(
+        each_chunk(
+            data,
+            ny * inner,
             || (vec![Complex64::default(); ny * inner], scratch(&plans[1])),
-            |(block, s), plane| {
+            |(block, s), _, plane| {
                 transpose::transpose(plane, block, inner, ny);
                 plans[1].process_with_scratch(block, s);
                 transpose::transpose(block, plane, ny, inner);
@@ -259,4 +260,27 @@ impl Fft3 {
 /// Scratch space of one plan.
 fn scratch(p: &Arc<dyn Fft<f64>>) -> Vec<Complex64> {
     vec![Complex64::default(); p.get_inplace_scratch_len()]
+}
+
+/// Run `f(state, k, chunk)` over the `size`-long chunks of `data` (`k` the chunk's
+/// index): on the threads of the current rayon pool when called inside one
+/// (`ThreadPool::install`), else in order on this thread. Each chunk is processed on its
+/// own, so the result is the same either way and for any thread count.
+fn each_chunk<T, S, I, F>(data: &mut [T], size: usize, init: I, f: F)
+where
+    T: Send,
+    I: Fn() -> S + Sync + Send,
+    F: Fn(&mut S, usize, &mut [T]) + Sync + Send,
+{
+    use rayon::prelude::*;
+    if rayon::current_thread_index().is_some() {
+        data.par_chunks_mut(size)
+            .enumerate()
+            .for_each_init(init, |s, (k, c)| f(s, k, c));
+    } else {
+        let mut s = init();
+        for (k, c) in data.chunks_mut(size).enumerate() {
+            f(&mut s, k, c);
+        }
+    }
 }

@@ -842,9 +842,13 @@ fn run_split(
                 let z = field::filtered(fft, dims, |d| (-(d / xi).powf(alpha)).exp(), &noise);
                 let mut ord = candidates.clone();
                 // A total order (ties by index): the same for any thread count.
-                {
+                // On the pool's threads inside one (`generate --threads N`), else here.
+                let by_z = |a: &usize, b: &usize| z[*b].total_cmp(&z[*a]).then(a.cmp(b));
+                if rayon::current_thread_index().is_some() {
                     use rayon::slice::ParallelSliceMut as _;
-                    ord.par_sort_unstable_by(|&a, &b| z[b].total_cmp(&z[a]).then(a.cmp(&b)));
+                    ord.par_sort_unstable_by(by_z);
+                } else {
+                    ord.sort_unstable_by(by_z);
                 }
                 drop(z);
                 let out = place(img, &ord);

@@ -394,24 +394,32 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         Method::Pack | Method::Auto => pack_or_auto(o, &job, plan, progress)?,
     };
     // The clinker split's transforms and sorts and the exporters' parallel compression
-    // run on a pool of the job's thread budget (their results do not depend on it). The
-    // calling thread is the pool's first: with one thread the work stays on it (and on
-    // its heap arena: no second arena's pages in the peak memory).
+    // run on a pool of the job's thread budget (their results do not depend on it).
+    // (Not `use_current_thread`: rayon leaks that registration, and the next job on the
+    // same thread, as in `batch`, could not build its pool.)
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(o.threads)
-        .use_current_thread()
         .build()
         .map_err(|e| Error::invalid("--threads", e.to_string()))?;
     let clinker_report = match &cement.clinker {
-        Some((data, _)) => Some(pool.install(|| {
-            crate::clinker::distribute_with_particles(
-                &mut g.placement.phases,
-                &g.placement.particles_image,
-                data,
-                crate::rng::derive_seed(job.seed, "clinker"),
-                progress,
-            )
-        })?),
+        Some((data, _)) => {
+            let mut split = || {
+                crate::clinker::distribute_with_particles(
+                    &mut g.placement.phases,
+                    &g.placement.particles_image,
+                    data,
+                    crate::rng::derive_seed(job.seed, "clinker"),
+                    progress,
+                )
+            };
+            // One thread: on this one (a pool's thread would allocate from a second heap
+            // arena, +40 MB of peak memory at 100^3); else on the job's pool.
+            Some(if o.threads == 1 {
+                split()?
+            } else {
+                pool.install(split)?
+            })
+        }
         None => None,
     };
     generate::write_images(&g, &out, o.threads)?;
