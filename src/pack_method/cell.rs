@@ -143,7 +143,7 @@ fn lower(cof: f64, stages_left: u32) -> f64 {
 /// use cempack::pack_method::{cell, CofSource, PackMethod};
 /// let job = cempack::generate::example_job([60, 60, 60], 0.5);
 /// let plan = cempack::generate::plan(&job, &cempack::GrainLibrary::new()).unwrap();
-/// let (g, report) = cell::run(&job, &plan, &PackMethod::new(CofSource::Fixed(1.0)), "pack".into(), &cempack::progress::Silent).unwrap();
+/// let (g, report) = cell::run(&job, &plan, &PackMethod::new(CofSource::Fixed(0.3)), "pack".into(), &cempack::progress::Silent).unwrap();
 /// assert!(report.z_periodic);
 /// let counts = g.placement.phases.counts();
 /// for p in &g.plan {
