@@ -214,6 +214,49 @@ pub(super) fn touch_bounds(shapes: &[Shape]) -> Vec<(i32, i64, i64)> {
     out
 }
 
+/// The paper's friction and move rule for one grain, shared by the bed and the cell.
+/// Friction (Eq. 7, "stick-perp"): along each axis whose net force `f` is within the
+/// budget `cof` times the perpendicular contact forces (`psum` of the other two axes)
+/// the force is zeroed and the axis is stuck. The move (Eq. 8): the argmax of `F.n`
+/// over the 26 unit moves, random ties (`tie`); if that move is `blocked`, the best
+/// unblocked one with no component along a stuck axis.
+#[inline]
+pub(in crate::engine) fn decide_move(
+    mut f: [f64; 3],
+    psum: [f64; 3],
+    cof: f64,
+    blocked: u32,
+    tie: impl Fn(usize) -> u64,
+) -> Option<usize> {
+    let ptot = psum[0] + psum[1] + psum[2];
+    let mut stuck = [false; 3];
+    for a in 0..3 {
+        let budget = cof * (ptot - psum[a]);
+        if f[a].abs() <= budget {
+            f[a] = 0.0;
+            stuck[a] = true;
+        }
+    }
+    let mut sc = [0.0f64; 26];
+    for k in 0..26 {
+        let m = &MOVES_F64[k];
+        sc[k] = (f[0] * m[0] + f[1] * m[1] + f[2] * m[2]) * INV_NORMS[k];
+    }
+    let mut chosen = best_move(&sc, ALL_MOVES, &tie);
+    if let Some(k) = chosen {
+        if blocked & (1 << k) != 0 {
+            let mut eligible = ALL_MOVES & !blocked;
+            for a in 0..3 {
+                if stuck[a] {
+                    eligible &= !AXIS_MOVES[a];
+                }
+            }
+            chosen = best_move(&sc, eligible, &tie);
+        }
+    }
+    chosen
+}
+
 /// The best of the `eligible` moves with the scores `sc` (Eq. 8): the highest score if
 /// it is positive, and among moves of equal score the one with the highest tie key
 /// (`tie(k)`; the first of equal keys); none when the first eligible score is NaN.
@@ -455,36 +498,9 @@ impl Bed {
                 }
             }
         }
-        // Friction (Eq. 7), "stick-perp".
-        let ptot = psum[0] + psum[1] + psum[2];
-        let mut stuck = [false; 3];
-        for a in 0..3 {
-            let budget = self.params.cof * (ptot - psum[a]);
-            if f[a].abs() <= budget {
-                f[a] = 0.0;
-                stuck[a] = true;
-            }
-        }
-        // The move (Eq. 8): argmax of F.n, random ties; guarded next best if blocked.
-        let mut sc = [0.0f64; 26];
-        for k in 0..26 {
-            let m = &MOVES_F64[k];
-            sc[k] = (f[0] * m[0] + f[1] * m[1] + f[2] * m[2]) * INV_NORMS[k];
-        }
-        let pick =
-            |eligible: u32| best_move(&sc, eligible, |k| noise.bits(id, SLOT_TIE + k as u32));
-        let mut chosen = pick(ALL_MOVES);
-        if let Some(k) = chosen {
-            if blocked & (1 << k) != 0 {
-                let mut eligible = ALL_MOVES & !blocked;
-                for a in 0..3 {
-                    if stuck[a] {
-                        eligible &= !AXIS_MOVES[a];
-                    }
-                }
-                chosen = pick(eligible);
-            }
-        }
+        let chosen = decide_move(f, psum, self.params.cof, blocked, |k| {
+            noise.bits(id, SLOT_TIE + k as u32)
+        });
         (chosen, !disturbed && !wall && chosen == Some(DOWN))
     }
 

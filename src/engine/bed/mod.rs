@@ -17,9 +17,7 @@ mod setup;
 mod slabs;
 mod stop;
 
-pub(in crate::engine) use kernel::{
-    best_move, caged, force_factor, ALL_MOVES, AXIS_MOVES, INV_NORMS, MOVES_F64,
-};
+pub(in crate::engine) use kernel::{caged, decide_move, force_factor};
 
 use super::cache::PairCache;
 use super::grid::{Grid, Lists};

@@ -34,18 +34,8 @@ pub(super) fn try_cut(cell: &mut Cell, axis: usize) -> bool {
         cell.rebuild();
     }
     let t = cell.cut_rng.random_range(0..l);
-    // A translation of every grain leaves every offset as it was: the lists stay valid
-    // (`upos` moves with `pos`).
-    for ((p, u), a) in cell
-        .pos
-        .iter_mut()
-        .zip(cell.upos.iter_mut())
-        .zip(cell.anchor.iter_mut())
-    {
-        p[axis] = (p[axis] + t) % l;
-        u[axis] += t;
-        a[axis] += t;
-    }
+    // A translation of every grain leaves every offset as it was: the lists stay valid.
+    cell.translate(axis, t);
     #[cfg(debug_assertions)]
     cell.check_lists("after the translation");
     let n = cell.pos.len();

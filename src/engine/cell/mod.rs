@@ -52,7 +52,7 @@ mod lists;
 pub mod order;
 mod start;
 
-use super::bed::{best_move, caged, force_factor, ALL_MOVES, AXIS_MOVES, INV_NORMS, MOVES_F64};
+use super::bed::{caged, decide_move, force_factor};
 use super::cache::PairCache;
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
 use super::shape::{Shape, FACE_BITS, REST_BIT};
@@ -485,35 +485,9 @@ impl Cell {
                 }
             }
         }
-        let ptot = psum[0] + psum[1] + psum[2];
-        let mut stuck = [false; 3];
-        for a in 0..3 {
-            let budget = self.params.contact.cof * (ptot - psum[a]);
-            if f[a].abs() <= budget {
-                f[a] = 0.0;
-                stuck[a] = true;
-            }
-        }
-        let mut sc = [0.0f64; 26];
-        for k in 0..26 {
-            let m = &MOVES_F64[k];
-            sc[k] = (f[0] * m[0] + f[1] * m[1] + f[2] * m[2]) * INV_NORMS[k];
-        }
-        let pick =
-            |eligible: u32| best_move(&sc, eligible, |k| noise.bits(id, SLOT_TIE + k as u32));
-        let mut chosen = pick(ALL_MOVES);
-        if let Some(k) = chosen {
-            if blocked & (1 << k) != 0 {
-                let mut eligible = ALL_MOVES & !blocked;
-                for a in 0..3 {
-                    if stuck[a] {
-                        eligible &= !AXIS_MOVES[a];
-                    }
-                }
-                chosen = pick(eligible);
-            }
-        }
-        chosen
+        decide_move(f, psum, self.params.contact.cof, blocked, |k| {
+            noise.bits(id, SLOT_TIE + k as u32)
+        })
     }
 
     /// One iteration of the contact law over every grain in a fresh random order.
@@ -640,6 +614,23 @@ impl Cell {
         }
     }
 
+    /// Translate every grain by `t` voxels along `axis` (`0 <= t < L`): a periodic cell
+    /// is unchanged by it, and every neighbour list stays valid (`upos` and the anchors
+    /// move with `pos`).
+    fn translate(&mut self, axis: usize, t: i32) {
+        let l = self.dims[axis];
+        for ((p, u), a) in self
+            .pos
+            .iter_mut()
+            .zip(self.upos.iter_mut())
+            .zip(self.anchor.iter_mut())
+        {
+            p[axis] = (p[axis] + t) % l;
+            u[axis] += t;
+            a[axis] += t;
+        }
+    }
+
     /// The result: particles, measures and the bodies for rasterising.
     pub fn finish(mut self, stop: CellStop) -> CellResult {
         // The last cut along each axis squeezed the grains at that axis' wrap plane (the
@@ -647,21 +638,10 @@ impl Cell {
         // is) and the cell stopped right after it, with no moves to relax the squeeze. A
         // last random translation along every axis, which changes nothing in a periodic
         // cell, puts the image's faces anywhere, so that they are not special.
-        {
+        for a in 0..3 {
             use rand::Rng as _;
-            let t: [i32; 3] = std::array::from_fn(|a| self.cut_rng.random_range(0..self.dims[a]));
-            for ((p, u), an) in self
-                .pos
-                .iter_mut()
-                .zip(self.upos.iter_mut())
-                .zip(self.anchor.iter_mut())
-            {
-                for a in 0..3 {
-                    p[a] = (p[a] + t[a]) % self.dims[a];
-                    u[a] += t[a];
-                    an[a] += t[a];
-                }
-            }
+            let t = self.cut_rng.random_range(0..self.dims[a]);
+            self.translate(a, t);
         }
         self.rebuild();
         let n = self.pos.len();
