@@ -123,7 +123,7 @@ fn main() {
                     s.iteration, m.packing_fraction_bulk, m.packing_fraction_deep
                 );
             }
-            if trace_deep > 0 && s.iteration % trace_deep == 0 {
+            if trace_deep > 0 && s.iteration.is_multiple_of(trace_deep) {
                 print_deep(
                     &mut bed,
                     s.iteration,
@@ -132,7 +132,7 @@ fn main() {
                     t1.elapsed().as_secs_f64(),
                 );
             }
-            if trace > 0 && s.iteration % trace == 0 {
+            if trace > 0 && s.iteration.is_multiple_of(trace) {
                 println!(
                     "it {:6} moved {:5} falling {:5} phi {:.4} h {:.1} t {:.2}s",
                     s.iteration,

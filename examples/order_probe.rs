@@ -110,7 +110,7 @@ fn main() {
             Some((w.z0 as f64, w.z1 as f64)),
         )
     };
-    let keep = |i: usize| window.map_or(true, |(z0, z1)| centres[i][2] >= z0 && centres[i][2] < z1);
+    let keep = |i: usize| window.is_none_or(|(z0, z1)| centres[i][2] >= z0 && centres[i][2] < z1);
     let (b, near) = bonds(&centres, dims, periodic, d, &keep);
     let kept: Vec<u32> = (0..centres.len())
         .filter(|&i| keep(i))

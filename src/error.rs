@@ -66,6 +66,59 @@ pub enum Error {
     },
 }
 
+/// A token for an error message: cut to 40 characters with its length said, so that a
+/// 200 MB token is not echoed whole.
+///
+/// ```
+/// use cempack::error::short_token;
+/// assert_eq!(short_token("0.4"), "0.4");
+/// let long = "9".repeat(1000);
+/// assert!(short_token(&long).starts_with("9999") && short_token(&long).ends_with("(1000 characters)"));
+/// ```
+pub fn short_token(s: &str) -> String {
+    const KEEP: usize = 40;
+    let n = s.chars().count();
+    if n <= KEEP {
+        return s.to_string();
+    }
+    let head: String = s.chars().take(KEEP).collect();
+    format!("{head}... ({n} characters)")
+}
+
+/// A message with every span quoted in backticks (and every single-quoted span without
+/// a space, as clap quotes values) cut by [`short_token`]: the tokens that errors echo
+/// from the input.
+///
+/// ```
+/// let m = format!("`{}` is not a number", "7".repeat(500));
+/// let s = cempack::error::shorten_quoted(&m);
+/// assert!(s.len() < 100 && s.ends_with("(500 characters)` is not a number"));
+/// assert_eq!(cempack::error::shorten_quoted("the box's edge, the cement's PSD"), "the box's edge, the cement's PSD");
+/// ```
+pub fn shorten_quoted(message: &str) -> String {
+    let mut out = String::with_capacity(message.len().min(4096));
+    let mut rest = message;
+    while let Some(i) = rest.find(['`', '\'']) {
+        let q = if rest.as_bytes()[i] == b'`' {
+            '`'
+        } else {
+            '\''
+        };
+        out.push_str(&rest[..=i]);
+        let after = &rest[i + 1..];
+        match after.find(q) {
+            Some(j) if q == '`' || !after[..j].contains(char::is_whitespace) => {
+                out.push_str(&short_token(&after[..j]));
+                out.push(q);
+                rest = &after[j + 1..];
+            }
+            _ => rest = after,
+        }
+    }
+    out.push_str(rest);
+    out
+}
+
 /// Shorthand for results of this crate.
 pub type Result<T, E = Error> = std::result::Result<T, E>;
 
@@ -76,15 +129,15 @@ impl Error {
             path: PathBuf::from("<input>"),
             line,
             field: field.into(),
-            message: message.into(),
+            message: shorten_quoted(&message.into()),
         }
     }
 
     /// A bad parameter.
     pub fn invalid(field: impl Into<String>, message: impl Into<String>) -> Self {
         Error::Invalid {
-            field: field.into(),
-            message: message.into(),
+            field: shorten_quoted(&field.into()),
+            message: shorten_quoted(&message.into()),
         }
     }
 

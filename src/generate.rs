@@ -134,6 +134,15 @@ pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
         ));
     }
     let n = job.lattice.len() as f64;
+    if (solid * n).round() < 1.0 {
+        return Err(Error::invalid(
+            "target",
+            format!(
+                "the solid fraction {solid:.2e} of {} voxels is no solid voxel: nothing to place (an all-pore image is refused)",
+                job.lattice.len()
+            ),
+        ));
+    }
     job.phases
         .iter()
         .map(|p| {
@@ -149,7 +158,14 @@ pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
                 None => (p.psd.clone(), 0.0),
             };
             let classes = psd.classes(job.digitisation, job.lattice.resolution_um);
+            crate::lattice::checked_voxels(job.lattice.dims, "--size")?;
             for &(d, _) in &classes {
+                // The nominal diameter first: a grain far wider than the box is refused
+                // before its shape is built (which could take minutes).
+                let min_dim = *job.lattice.dims.iter().min().unwrap_or(&0) as u64;
+                if d as u64 > min_dim + 2 {
+                    return Err(rsa::too_large(&job.lattice, p.phase, d));
+                }
                 if let Some(size) = job.digitisation.size_for_diameter(d) {
                     rsa::check_fits(&job.lattice, lib.extent(job.digitisation, size), p.phase, d)?;
                 }
@@ -375,6 +391,26 @@ pub fn summarize_as(
             ),
         });
     }
+    // A phase that is mostly one-voxel fines: its PSD is finer than the resolution (sizes
+    // in nm read as um, say).
+    for p in &g.plan {
+        let fines: u64 = p
+            .classes
+            .iter()
+            .filter(|c| c.diameter <= 1)
+            .map(|c| c.count as u64 * c.voxels_each as u64)
+            .sum();
+        if p.target_voxels > 0 && fines * 2 > p.target_voxels {
+            let spec = g.job.phases.iter().find(|s| s.phase == p.phase);
+            let median = spec.map(|s| s.psd.median_um()).unwrap_or(f64::NAN);
+            warnings.push(format!(
+                "{:.0} % of {} is one-voxel fines at {} um/voxel (its PSD's median diameter is {median:.3} um): check the unit of the PSD's size column, or use a finer --resolution-um",
+                100.0 * fines as f64 / p.target_voxels as f64,
+                phase::name(p.phase),
+                g.job.lattice.resolution_um
+            ));
+        }
+    }
     // Phases on one PSD (the cement and its sulfates) fold the same share: one warning.
     let mut folded: Vec<(String, Vec<String>)> = Vec::new();
     for p in g.plan.iter().filter(|p| p.folded_fraction > 0.0) {
@@ -555,6 +591,25 @@ pub struct OutputSpec {
 }
 
 impl OutputSpec {
+    /// Refuse a name that is not a plain file name.
+    ///
+    /// ```
+    /// let o = cempack::generate::OutputSpec { dir: "out".into(), name: "a/b".into(), write: Default::default(), force: false };
+    /// assert!(o.check_name().is_err());
+    /// ```
+    pub fn check_name(&self) -> Result<()> {
+        if self.name.is_empty() || self.name.contains(['/', '\\']) || self.name.starts_with('.') {
+            return Err(Error::invalid(
+                "name",
+                format!(
+                    "`{}` must be a plain file name, not starting with `.`",
+                    self.name
+                ),
+            ));
+        }
+        Ok(())
+    }
+
     /// The paths this spec writes: `.img`, `.pimg`, `.particles.csv`, `.json`.
     ///
     /// ```
@@ -576,18 +631,13 @@ impl OutputSpec {
     /// # std::fs::remove_dir_all(&dir).unwrap();
     /// ```
     pub fn check(&self) -> Result<()> {
-        if self.name.is_empty() || self.name.contains(['/', '\\']) {
-            return Err(Error::invalid(
-                "name",
-                format!("`{}` must be a plain file name", self.name),
-            ));
-        }
+        self.check_name()?;
         std::fs::create_dir_all(&self.dir).map_err(|e| Error::io(&self.dir, e))?;
         if !self.force {
             for p in self.paths() {
                 if p.exists() {
                     return Err(Error::invalid(
-                        "out",
+                        "--out",
                         format!(
                             "{} exists; pass --force to overwrite or choose another --out/--name",
                             p.display()

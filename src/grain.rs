@@ -110,7 +110,7 @@ impl Digitisation {
     /// ```
     pub fn diameter_of(self, size: u32) -> u32 {
         match self {
-            Digitisation::Paper => 2 * size,
+            Digitisation::Paper => size.saturating_mul(2),
             Digitisation::Genmic => size,
         }
     }

@@ -3,7 +3,78 @@
 //! In memory every image is stored **x outermost, then y, z fastest**, the order of
 //! VCCTL 7.0 files: linear index `z + nz * (y + ny * x)`.
 
+use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
+
+/// The most voxels a box or an image file may hold: 2^31 (about 1290^3). Every size from a
+/// user or a file header is checked against it before anything is allocated; the
+/// limits are listed in `formats/limits.md`.
+pub const MAX_VOXELS: usize = 1 << 31;
+
+/// The finest resolution accepted, in micrometres per voxel (10 nm).
+pub const MIN_RESOLUTION_UM: f64 = 0.01;
+
+/// The coarsest resolution accepted, in micrometres per voxel.
+pub const MAX_RESOLUTION_UM: f64 = 1000.0;
+
+/// The voxel count of `dims`, checked: every edge at least 1, the product computed
+/// without overflow and at most [`MAX_VOXELS`]. `what` names the flag, key or file
+/// field in the error.
+///
+/// ```
+/// use cempack::lattice::checked_voxels;
+/// assert_eq!(checked_voxels([100, 100, 100], "--size").unwrap(), 1_000_000);
+/// let e = checked_voxels([4294967296, 4294967296, 1], "--size").unwrap_err();
+/// assert!(e.to_string().contains("at most 2147483648"));
+/// assert!(checked_voxels([10, 0, 10], "--size").is_err());
+/// ```
+pub fn checked_voxels(dims: [usize; 3], what: &str) -> Result<usize> {
+    if dims.contains(&0) {
+        return Err(Error::invalid(
+            what,
+            format!(
+                "{}x{}x{} has an empty edge; every edge must be at least 1 voxel",
+                dims[0], dims[1], dims[2]
+            ),
+        ));
+    }
+    let n = dims[0]
+        .checked_mul(dims[1])
+        .and_then(|n| n.checked_mul(dims[2]))
+        .filter(|&n| n <= MAX_VOXELS);
+    n.ok_or_else(|| {
+        let exact = dims.iter().map(|&d| d as u128).product::<u128>();
+        Error::invalid(
+            what,
+            format!(
+                "{}x{}x{} = {exact} voxels; a box may hold at most {MAX_VOXELS} (about 1290^3)",
+                dims[0], dims[1], dims[2]
+            ),
+        )
+    })
+}
+
+/// Check a resolution in micrometres per voxel: finite and within
+/// [`MIN_RESOLUTION_UM`]..=[`MAX_RESOLUTION_UM`]. `what` names the flag or field.
+///
+/// ```
+/// use cempack::lattice::check_resolution;
+/// assert!(check_resolution(1.0, "--resolution-um").is_ok());
+/// assert!(check_resolution(1e-9, "--resolution-um").unwrap_err().to_string().contains("0.01"));
+/// ```
+pub fn check_resolution(resolution_um: f64, what: &str) -> Result<()> {
+    if resolution_um.is_finite() && (MIN_RESOLUTION_UM..=MAX_RESOLUTION_UM).contains(&resolution_um)
+    {
+        Ok(())
+    } else {
+        Err(Error::invalid(
+            format!("{what} {resolution_um}"),
+            format!(
+                "must be a number of um per voxel from {MIN_RESOLUTION_UM} to {MAX_RESOLUTION_UM}"
+            ),
+        ))
+    }
+}
 
 /// What happens at the two faces normal to one axis.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

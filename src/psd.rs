@@ -187,6 +187,8 @@ impl Psd {
     /// let p = cempack::psd::Psd::new(vec![(2.0, 1.0), (1.0, 3.0)]).unwrap();
     /// assert_eq!(p.points, vec![(1.0, 0.75), (2.0, 0.25)]);
     /// assert!(cempack::psd::Psd::new(vec![(1.0, 0.0)]).is_err());
+    /// let huge = cempack::psd::Psd::new(vec![(1.0, 1e308), (2.0, 1e308)]).unwrap();
+    /// assert_eq!(huge.points, vec![(1.0, 0.5), (2.0, 0.5)]);
     /// ```
     pub fn new(mut points: Vec<(f64, f64)>) -> Result<Self> {
         for &(d, f) in &points {
@@ -203,13 +205,16 @@ impl Psd {
                 ));
             }
         }
-        let total: f64 = points.iter().map(|p| p.1).sum();
-        if total.is_nan() || total <= 0.0 {
+        // Scaled by the largest first, so that huge fractions (1e308) cannot sum to
+        // infinity: only the proportions matter.
+        let top = points.iter().map(|p| p.1).fold(0.0f64, f64::max);
+        if top <= 0.0 {
             return Err(Error::invalid("psd", "the fractions sum to zero"));
         }
+        let total: f64 = points.iter().map(|p| p.1 / top).sum();
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
         for p in &mut points {
-            p.1 /= total;
+            p.1 = p.1 / top / total;
         }
         Ok(Psd { points })
     }
@@ -274,7 +279,9 @@ impl Psd {
     pub fn classes(&self, rule: Digitisation, resolution_um: f64) -> Vec<(u32, f64)> {
         let mut out: Vec<(u32, f64)> = Vec::new();
         for &(d_um, f) in &self.points {
-            let d = d_um / resolution_um;
+            // Capped so that the voxel classes stay integers (a grain this size never fits
+            // a box; the plan refuses it by name).
+            let d = (d_um / resolution_um).min(1e7);
             let class = match rule {
                 Digitisation::Genmic => d.round().max(1.0) as u32,
                 Digitisation::Paper => {

@@ -137,20 +137,32 @@ fn fits(ids: &[u32], l: &Lattice, shape: &ZRuns, p: [usize; 3]) -> bool {
 /// assert!(cempack::rsa::check_fits(&Lattice::periodic([20, 20, 20], 1.0), 30, 1, 30).is_err());
 /// ```
 pub fn check_fits(lattice: &Lattice, extent: u32, phase: PhaseId, diameter: u32) -> Result<()> {
-    let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u32;
-    if extent > min_dim {
-        return Err(Error::invalid(
-            "size",
-            format!(
-                "a particle of diameter {} voxels ({} um, phase {}) is larger than the box's smallest edge of {} voxels; use a larger --size or fold the coarse tail with --max-diameter-um",
-                diameter,
-                diameter as f64 * lattice.resolution_um,
-                phase::name(phase),
-                min_dim
-            ),
-        ));
+    let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u64;
+    if extent as u64 > min_dim {
+        return Err(too_large(lattice, phase, diameter));
     }
     Ok(())
+}
+
+/// The error for a grain of `diameter` voxels that does not fit in the box.
+///
+/// ```
+/// use cempack::Lattice;
+/// let e = cempack::rsa::too_large(&Lattice::periodic([20, 20, 20], 1.0), 1, 30);
+/// assert!(e.to_string().contains("smallest edge of 20 voxels"));
+/// ```
+pub fn too_large(lattice: &Lattice, phase: PhaseId, diameter: u32) -> Error {
+    let min_dim = *lattice.dims.iter().min().unwrap_or(&0);
+    Error::invalid(
+        "size",
+        format!(
+            "a particle of diameter {} voxels ({} um, phase {}) is larger than the box's smallest edge of {} voxels; use a larger --size or fold the coarse tail with --max-diameter-um",
+            diameter,
+            diameter as f64 * lattice.resolution_um,
+            phase::name(phase),
+            min_dim
+        ),
+    )
 }
 
 /// Place `requests` by RSA in the periodic `lattice`.
@@ -320,7 +332,7 @@ pub fn place_onto(
                 }
             }
             done += 1;
-            if done % 256 == 0 {
+            if done.is_multiple_of(256) {
                 progress.update("rsa", done, total, &format!("d={} voxels", req.diameter));
             }
         }

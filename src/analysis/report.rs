@@ -243,12 +243,23 @@ fn rev_region(dims: [usize; 3], o: &ReportOptions) -> Result<([[usize; 2]; 3], V
         Some(list) => list
             .split(',')
             .map(|t| {
-                t.trim().parse::<usize>().map_err(|_| {
+                let bad = || {
                     Error::invalid(
                         format!("--rev-sizes `{list}`"),
                         format!("`{t}` is not a positive integer"),
                     )
-                })
+                };
+                let l = t.trim().parse::<usize>().map_err(|_| bad())?;
+                if l == 0 {
+                    return Err(bad());
+                }
+                if l > extent {
+                    return Err(Error::invalid(
+                        format!("--rev-sizes `{list}`"),
+                        format!("a cube of {l} voxels does not fit in the {extent}-voxel region"),
+                    ));
+                }
+                Ok(l)
             })
             .collect::<Result<_>>()?,
         None => (1..).map(|k| 10 * k).take_while(|&l| l <= extent).collect(),
@@ -259,6 +270,9 @@ fn rev_region(dims: [usize; 3], o: &ReportOptions) -> Result<([[usize; 2]; 3], V
 impl Report {
     /// Read the image at `image` (and the options' particle image) and analyse it.
     pub fn from_files(image: &Path, o: &ReportOptions) -> Result<Report> {
+        if o.itz_window == 0 {
+            return Err(Error::invalid("--itz-window 0", "must be at least 1 slice"));
+        }
         let (header, img) = vcctl::read_img_file(image, o.order)?;
         let counts = img.counts();
         let n = img.voxels.len() as f64;

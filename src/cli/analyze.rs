@@ -1,5 +1,6 @@
 //! `cempack analyze`: what an image holds ([`cempack::analysis::report`]).
 
+use anyhow::Context;
 use cempack::analysis::estimate::ImageEstimate;
 use cempack::analysis::report::{Report, ReportOptions};
 use clap::Args;
@@ -94,7 +95,8 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
         },
     )?;
     if let Some(dir) = &a.csv {
-        std::fs::create_dir_all(dir)?;
+        std::fs::create_dir_all(dir)
+            .with_context(|| format!("--csv {}: cannot create the folder", dir.display()))?;
         report.write_csvs(dir)?;
     }
     if a.json {

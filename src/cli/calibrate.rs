@@ -11,7 +11,12 @@ use std::path::PathBuf;
 #[derive(Debug, Args)]
 pub struct CalibrateArgs {
     /// Friction coefficients to run, comma separated.
-    #[arg(long, value_name = "C,C,...", default_value = "0,0.3,0.7,1,2")]
+    #[arg(
+        long,
+        value_name = "C,C,...",
+        default_value = "0,0.3,0.7,1,2",
+        allow_hyphen_values = true
+    )]
     pub cofs: String,
     /// Seeds per coefficient (--seed, --seed + 1, ...).
     #[arg(long, default_value_t = 3)]

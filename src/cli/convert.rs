@@ -79,6 +79,9 @@ pub struct ConvertArgs {
 }
 
 pub fn run(a: ConvertArgs) -> anyhow::Result<()> {
+    if a.threads == 0 {
+        anyhow::bail!("invalid --threads 0: must be at least 1");
+    }
     if a.dry_run && !is_csv(&a.input) {
         let estimate = ImageEstimate::convert(&a.input, a.pimg.is_some());
         return super::estimate::image_dry_run(estimate);

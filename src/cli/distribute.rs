@@ -35,6 +35,9 @@ pub struct DistributeArgs {
     /// beside it as `<stem>.clinker.json`.
     #[arg(long, short, value_name = "FILE")]
     pub out: Option<PathBuf>,
+    /// Replace existing outputs (never the input image or particle image).
+    #[arg(long)]
+    pub force: bool,
     /// Also write one SVG plot per split, `<stem>-sr-<split>.svg`: target vs measured S(r).
     #[arg(long)]
     pub plots: bool,
@@ -68,6 +71,13 @@ pub fn run(a: DistributeArgs) -> anyhow::Result<()> {
         .unwrap_or_else(|| clinker::default_output(&a.image));
     if let Some(dir) = out.parent().filter(|d| !d.as_os_str().is_empty()) {
         std::fs::create_dir_all(dir).with_context(|| format!("create {}", dir.display()))?;
+    }
+    // Before the run: no existing output replaced without --force, never an input.
+    let mut inputs = vec![a.image.as_path()];
+    inputs.extend(a.pimg.as_deref());
+    let json = clinker::summary_path(&out);
+    for p in [&out, &json] {
+        cempack::io::output_set::check_target(p, &inputs, a.force, "--out")?;
     }
     let bar = Bar::new(a.quiet);
     let pimg = a.pimg.as_deref();

@@ -59,6 +59,10 @@ pub struct ReproduceArgs {
 
 pub fn run(a: ReproduceArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.window != Some(0), "--window must be at least 1");
+    anyhow::ensure!(
+        a.threads != Some(0),
+        "invalid --threads 0: must be at least 1"
+    );
     let scale = if a.full { Scale::Full } else { a.scale };
     let plan = Plan::new(Options {
         scale,

@@ -40,6 +40,16 @@ fn with_suffix(path: &Path, suffix: &str) -> PathBuf {
     path.with_file_name(format!("{stem}{suffix}"))
 }
 
+/// The summary written beside a distribution's output `out`: `<stem>.clinker.json`.
+///
+/// ```
+/// let p = cempack::clinker::summary_path("out/a-clinker.img".as_ref());
+/// assert_eq!(p, std::path::PathBuf::from("out/a-clinker.clinker.json"));
+/// ```
+pub fn summary_path(out: &Path) -> PathBuf {
+    with_suffix(out, ".clinker.json")
+}
+
 /// The default output of a distribution: `image` with `-clinker` before `.img`.
 ///
 /// ```
@@ -98,7 +108,7 @@ pub fn write_outputs(
     plots: bool,
 ) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
-    let json = with_suffix(out, ".clinker.json");
+    let json = summary_path(out);
     let summary = Summary {
         cempack: crate::VERSION,
         input: input.display().to_string(),

@@ -78,7 +78,7 @@ use crate::progress::Progress;
 use serde::Serialize;
 use std::path::Path;
 
-pub use files::{default_output, distribute_file, write_outputs};
+pub use files::{default_output, distribute_file, summary_path, write_outputs};
 
 /// Tolerance on each split's surface-area fraction (measured side's share of its
 /// parent's pore faces).
@@ -866,7 +866,7 @@ fn run_split(
                 let err = (1..=r_err)
                     .map(|k| (f[k] - target[k]).abs())
                     .fold(0.0, f64::max);
-                if best.as_ref().map_or(true, |b| err < b.error) {
+                if best.as_ref().is_none_or(|b| err < b.error) {
                     let state: Vec<u8> = candidates.iter().map(|&i| img.voxels[i]).collect();
                     best = Some(Pass {
                         error: err,

@@ -62,7 +62,7 @@ pub(crate) fn advise_huge_pages<T>(table: &[T]) {
 /// False when `CEMPACK_HUGE_PAGES=0` is set (read once).
 fn huge_pages_wanted() -> bool {
     static WANTED: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
-    *WANTED.get_or_init(|| std::env::var_os("CEMPACK_HUGE_PAGES").map_or(true, |v| v != "0"))
+    *WANTED.get_or_init(|| std::env::var_os("CEMPACK_HUGE_PAGES").is_none_or(|v| v != "0"))
 }
 
 /// `vec![value; n]`, its memory advised ([`advise_huge_pages`]) before it is filled.

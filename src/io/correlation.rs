@@ -233,8 +233,9 @@ pub fn read<R: BufRead>(r: R) -> Result<Correlation> {
 /// let c = cempack::io::correlation::read_file("cement140.sil".as_ref()).unwrap();
 /// ```
 pub fn read_file(path: &Path) -> Result<Correlation> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    read(std::io::BufReader::new(f)).map_err(|e| e.in_file(path))
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    super::text::check_text(&bytes, false).map_err(|e| e.in_file(path))?;
+    read(bytes.as_slice()).map_err(|e| e.in_file(path))
 }
 
 /// Write a correlation file in the form [`read`] accepts (a `Resolution:` line, the

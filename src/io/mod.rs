@@ -5,6 +5,7 @@ pub mod atomic;
 pub mod correlation;
 pub mod legacy_vtk;
 pub mod npy;
+pub mod output_set;
 pub mod particles;
 pub mod pfc;
 pub mod psd_table;

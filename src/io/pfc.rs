@@ -156,8 +156,9 @@ pub fn read<R: BufRead>(r: R) -> Result<PhaseFractions> {
 /// let f = cempack::io::pfc::read_file("cement140.pfc".as_ref()).unwrap();
 /// ```
 pub fn read_file(path: &Path) -> Result<PhaseFractions> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    read(std::io::BufReader::new(f)).map_err(|e| e.in_file(path))
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    super::text::check_text(&bytes, false).map_err(|e| e.in_file(path))?;
+    read(bytes.as_slice()).map_err(|e| e.in_file(path))
 }
 
 /// Names of the built-in phase-fraction files (embedded from `fixtures/`).

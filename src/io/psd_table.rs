@@ -297,8 +297,9 @@ pub fn read<R: BufRead>(r: R) -> Result<Psd> {
 /// let psd = cempack::io::psd_table::read_file("cement140.psd".as_ref()).unwrap();
 /// ```
 pub fn read_file(path: &Path) -> Result<Psd> {
-    let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
-    read(std::io::BufReader::new(f)).map_err(|e| match e {
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    super::text::check_text(&bytes, false).map_err(|e| e.in_file(path))?;
+    read(bytes.as_slice()).map_err(|e| match e {
         Error::Invalid { field, message } => Error::Parse {
             path: path.to_path_buf(),
             line: 0,

@@ -660,13 +660,45 @@ fn read_values<R: Read, T: Copy + Default>(
 ) -> Result<(ImgHeader, Lattice, Vec<T>)> {
     let mut bytes = Vec::new();
     r.read_to_end(&mut bytes)?;
+    super::text::check_text(&bytes, true)?;
     let mut t = Tokens::new(&bytes);
     if t.peek().is_none() {
         return Err(Error::parse(0, "header", "the file is empty"));
     }
     let header = parse_header(&mut t)?;
+    let n = checked_header_voxels(&header, t.line)?;
+    // Every value takes at least one digit and one separator: a header that announces
+    // more voxels than the rest of the file can hold is refused before allocating.
+    let room = (bytes.len() - t.pos).div_ceil(2);
+    if header.kind == HeaderKind::Headerless {
+        let found = count_tokens(&bytes[t.pos..]);
+        if found != n {
+            return Err(Error::parse(
+                0,
+                what,
+                format!(
+                    "the file has no header (no `Version:` line) and holds {found} values; a \
+                     headerless CEMHYD3D image holds 100x100x100 = {n}: add a VCCTL 7.0 header \
+                     (formats/vcctl-img.md) for any other size"
+                ),
+            ));
+        }
+    } else if n > room {
+        return Err(Error::parse(
+            t.line,
+            what,
+            format!(
+                "the header says {}x{}x{} = {n} voxels but the {} bytes after it hold at most \
+                 {room} values",
+                header.dims[0],
+                header.dims[1],
+                header.dims[2],
+                bytes.len() - t.pos
+            ),
+        ));
+    }
     let lattice = Lattice::periodic(header.dims, header.resolution_um);
-    let n = lattice.len();
+    let max = max.min(max_value(what, n));
     let order = order.unwrap_or(header.default_order());
     let mut values = vec![T::default(); n];
     let mut k = 0usize;
@@ -675,11 +707,17 @@ fn read_values<R: Read, T: Copy + Default>(
         match t.next_u32() {
             Some(Ok(v)) if v <= max => values[i] = cast(v),
             Some(Ok(v)) => {
-                err = Some(Error::parse(
-                    t.line,
-                    what,
-                    format!("value {v} is out of range 0..={max}"),
-                ));
+                let message = if what == "particle id" {
+                    format!(
+                        "{v} is above the largest id {max} that a {}x{}x{} image may hold (its \
+                         voxel count or 2^24, whichever is larger, plus 100): renumber the \
+                         particles from 2",
+                        header.dims[0], header.dims[1], header.dims[2]
+                    )
+                } else {
+                    format!("value {v} is out of range 0..={max}")
+                };
+                err = Some(Error::parse(t.line, what, message));
                 return Err(std::io::Error::other("stop"));
             }
             Some(Err((line, tok))) => {
@@ -721,6 +759,50 @@ fn read_values<R: Read, T: Copy + Default>(
         ));
     }
     Ok((header, lattice, values))
+}
+
+/// The voxel count a header announces, checked against [`crate::lattice::MAX_VOXELS`].
+fn checked_header_voxels(header: &ImgHeader, line: usize) -> Result<usize> {
+    crate::lattice::checked_voxels(header.dims, "header").map_err(|e| {
+        let message = match e {
+            Error::Invalid { message, .. } => message,
+            other => other.to_string(),
+        };
+        Error::parse(
+            line.saturating_sub(1).max(1),
+            "X_Size/Y_Size/Z_Size",
+            message,
+        )
+    })
+}
+
+/// The largest particle id a `.pimg` of `voxels` voxels may hold: the voxel count or
+/// 2^24 (16,777,216), whichever is larger, plus 100 (CEMHYD3D numbers particles from
+/// 100; a cropped image keeps its ids). Ids index per-particle tables, so they are
+/// bounded by the image, not by `u32`.
+///
+/// ```
+/// assert_eq!(cempack::io::vcctl::max_particle_id(1000), 16_777_316);
+/// assert_eq!(cempack::io::vcctl::max_particle_id(100_000_000), 100_000_100);
+/// ```
+pub fn max_particle_id(voxels: usize) -> u32 {
+    (voxels.max(1 << 24) + 100).min(u32::MAX as usize) as u32
+}
+
+fn max_value(what: &str, voxels: usize) -> u32 {
+    if what == "particle id" {
+        max_particle_id(voxels)
+    } else {
+        u32::MAX
+    }
+}
+
+/// Whitespace-separated tokens in `bytes`.
+fn count_tokens(bytes: &[u8]) -> usize {
+    bytes
+        .split(|b| b.is_ascii_whitespace())
+        .filter(|t| !t.is_empty())
+        .count()
 }
 
 /// Read a phase image from any reader. `order` overrides the header's default order.
@@ -765,7 +847,10 @@ pub fn read_header_file(path: &Path) -> Result<ImgHeader> {
     if t.peek().is_none() {
         return Err(Error::parse(0, "header", "the file is empty").in_file(path));
     }
-    parse_header(&mut t).map_err(|e| e.in_file(path))
+    super::text::check_text(&head, true).map_err(|e| e.in_file(path))?;
+    let h = parse_header(&mut t).map_err(|e| e.in_file(path))?;
+    checked_header_voxels(&h, t.line).map_err(|e| e.in_file(path))?;
+    Ok(h)
 }
 
 /// Read a phase image file; errors name the file.
@@ -774,6 +859,7 @@ pub fn read_header_file(path: &Path) -> Result<ImgHeader> {
 /// let (_h, img) = cempack::io::vcctl::read_img_file("paste.img".as_ref(), None).unwrap();
 /// ```
 pub fn read_img_file(path: &Path, order: Option<VoxelOrder>) -> Result<(ImgHeader, PhaseImage)> {
+    crate::io::output_set::check_not_pending(path)?;
     let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     read_img(f, order).map_err(|e| e.in_file(path))
 }
@@ -787,6 +873,7 @@ pub fn read_pimg_file(
     path: &Path,
     order: Option<VoxelOrder>,
 ) -> Result<(ImgHeader, ParticleImage)> {
+    crate::io::output_set::check_not_pending(path)?;
     let f = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
     read_pimg(f, order).map_err(|e| e.in_file(path))
 }

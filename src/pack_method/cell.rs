@@ -96,7 +96,7 @@ pub fn cell_for(job: &Job, plan: &[PhasePlan], min_diameter: u32, seed: u64) -> 
     for (_, size, per_phase) in &packed {
         let mut v: Vec<PhaseId> = per_phase
             .iter()
-            .flat_map(|&(ph, n)| std::iter::repeat(ph).take(n))
+            .flat_map(|&(ph, n)| std::iter::repeat_n(ph, n))
             .collect();
         v.shuffle(&mut rng);
         classes.push(GrainClass {

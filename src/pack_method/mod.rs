@@ -217,7 +217,7 @@ pub fn bed_for(
         let mut rema: Vec<(f64, PhaseId)> = Vec::new();
         for &(ph, c) in per_phase {
             let exact = count as f64 * c as f64 / total as f64;
-            assigned.extend(std::iter::repeat(ph).take(exact.floor() as usize));
+            assigned.extend(std::iter::repeat_n(ph, exact.floor() as usize));
             rema.push((exact - exact.floor(), ph));
         }
         rema.sort_by(|a, b| b.0.total_cmp(&a.0));

@@ -156,6 +156,9 @@ pub struct PackOptions {
         arg(long, value_name = "SECONDS", default_value_t = 300.0)
     )]
     pub checkpoint_every: f64,
+    /// Replace the outputs of an earlier run in the folder.
+    #[cfg_attr(feature = "cli", arg(long))]
+    pub force: bool,
 }
 
 impl Default for PackOptions {
@@ -194,6 +197,7 @@ impl Default for PackOptions {
             no_image: false,
             checkpoint: None,
             checkpoint_every: 300.0,
+            force: false,
         }
     }
 }
@@ -340,13 +344,7 @@ impl PackOptions {
         if self.threads == 0 {
             return Err(bad("threads", 0, "must be at least 1"));
         }
-        if !(self.resolution_um.is_finite() && self.resolution_um > 0.0) {
-            return Err(bad(
-                "resolution-um",
-                self.resolution_um,
-                "must be a positive number of um per voxel",
-            ));
-        }
+        crate::lattice::check_resolution(self.resolution_um, "--resolution-um")?;
         self.params().validate()
     }
 
@@ -408,6 +406,31 @@ impl PackOptions {
                 (l, l, None)
             }
         };
+        // Sizes before any grain is built: a grain wider than the base would never fit,
+        // and building it could take minutes.
+        crate::lattice::checked_voxels([lx, ly, lz.unwrap_or(1)], "--size")?;
+        let base = lx.min(ly);
+        let too_wide = |d: usize| {
+            Error::invalid(
+                "size",
+                format!(
+                    "a grain of diameter {d} voxels ({} um) is wider than the bed's base of \
+                     {lx}x{ly} voxels; use a larger --size or smaller grains",
+                    d as f64 * self.resolution_um
+                ),
+            )
+        };
+        // Classes of a PSD's tail may get no grain; only one far wider than the base is
+        // refused here (the rest once the counts are known).
+        for &(s, _) in shares.iter().filter(|c| c.0 > 0) {
+            let d = rule.diameter_of(s) as usize;
+            if d > base && (mono || d > 4 * base + 64) {
+                return Err(too_wide(d));
+            }
+        }
+        if self.count == Some(0) {
+            return Err(bad("count", 0, "must be at least 1"));
+        }
         let mut excluded = 0u64;
         let classes: Vec<GrainClass> = if mono {
             let size = shares[0].0;
@@ -449,12 +472,34 @@ impl PackOptions {
             }
             out
         };
+        if let Some(c) = classes
+            .iter()
+            .find(|c| c.count > 0 && rule.diameter_of(c.size) as usize > base)
+        {
+            return Err(too_wide(rule.diameter_of(c.size) as usize));
+        }
         let solid: u64 = classes
             .iter()
-            .map(|c| c.count as u64 * lib.get(rule, c.size).volume() as u64)
-            .sum();
-        let lz =
-            lz.unwrap_or_else(|| ((solid as f64 / (lx * ly) as f64 / 0.05).ceil() as usize).max(8));
+            .map(|c| (c.count as u64).saturating_mul(lib.get(rule, c.size).volume() as u64))
+            .fold(0, u64::saturating_add);
+        let lz = match lz {
+            Some(z) => z,
+            None => {
+                let z = (solid as f64 / (lx * ly) as f64 / 0.05).ceil().max(8.0);
+                if z * (lx * ly) as f64 > crate::lattice::MAX_VOXELS as f64 {
+                    return Err(Error::invalid(
+                        "count",
+                        format!(
+                            "{} grains of {solid} solid voxels need a bed {lx}x{ly}x{z:.0} voxels high; a box may hold at most {} (about 1290^3): fewer grains (--count, --bed-height)",
+                            classes.iter().map(|c| c.count).sum::<usize>(),
+                            crate::lattice::MAX_VOXELS
+                        ),
+                    ));
+                }
+                z as usize
+            }
+        };
+        crate::lattice::checked_voxels([lx, ly, lz], "--size")?;
         Ok(PlannedBed {
             spec: BedSpec {
                 dims: [lx, ly, lz],
@@ -515,10 +560,17 @@ pub fn pack(o: &PackOptions, progress: &dyn Progress) -> Result<BedRecord> {
     let spec = &bed.spec;
     let params = o.params();
     let every = crate::engine::checkpoint::interval(o.checkpoint_every)?;
-    std::fs::create_dir_all(&o.out).map_err(|e| Error::io(&o.out, e))?;
+    // The folder's lock and the outputs' check before the run (as `generate`); the
+    // files are written into the stage folder and moved into place at the end.
+    let set = crate::io::output_set::OutputSet::begin(&o.out)?;
+    let names = ["bed.img", "bed.pimg", "bed.particles.csv", "bed.json"];
+    for n in names {
+        crate::io::output_set::check_target(&o.out.join(n), &[], o.force, "--out")?;
+    }
     if let Some(file) = &o.checkpoint {
         crate::export::check_writable(file, true)?;
     }
+    let stage = set.stage_dir().to_path_buf();
     let (result, resumed_from, earlier_seconds) = match &o.checkpoint {
         None => (crate::engine::run(&params, spec, progress)?, None, 0.0),
         Some(file) => {
@@ -533,15 +585,15 @@ pub fn pack(o: &PackOptions, progress: &dyn Progress) -> Result<BedRecord> {
     } else {
         let (img, pimg) = result.bed_images();
         let w = crate::io::vcctl::WriteOptions::default();
-        crate::io::atomic::write_file(&o.out.join("bed.img"), |f| {
+        crate::io::atomic::write_file(&stage.join("bed.img"), |f| {
             crate::io::vcctl::write_img(f, &img, w)
         })?;
-        crate::io::atomic::write_file(&o.out.join("bed.pimg"), |f| {
+        crate::io::atomic::write_file(&stage.join("bed.pimg"), |f| {
             crate::io::vcctl::write_pimg(f, &pimg, w)
         })?;
         Some(img.lattice.dims)
     };
-    crate::io::atomic::write_file(&o.out.join("bed.particles.csv"), |w| {
+    crate::io::atomic::write_file(&stage.join("bed.particles.csv"), |w| {
         crate::io::particles::write(w, &result.particles)
     })?;
     let record = BedRecord {
@@ -571,13 +623,14 @@ pub fn pack(o: &PackOptions, progress: &dyn Progress) -> Result<BedRecord> {
         resumed_from_iteration: resumed_from,
         wall_seconds: earlier_seconds + started.elapsed().as_secs_f64(),
     };
-    crate::io::atomic::write_file(&o.out.join("bed.json"), |w| {
+    crate::io::atomic::write_file(&stage.join("bed.json"), |w| {
         serde_json::to_writer_pretty(&mut *w, &record)
             .map_err(|e| Error::invalid("bed.json", e.to_string()))?;
         use std::io::Write;
         writeln!(w)?;
         Ok(())
     })?;
+    set.commit(&["bed.json"])?;
     // Every output is written: the run's checkpoint is no longer needed.
     if let Some(file) = &o.checkpoint {
         crate::engine::checkpoint::remove(file)?;

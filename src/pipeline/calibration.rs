@@ -67,6 +67,8 @@ pub fn calibrate(
                 cof,
                 seed,
                 out: bed.out.join(format!("cof-{cof}-seed-{seed}")),
+                // The calibration's own sub-runs: a new calibration replaces them.
+                force: true,
                 no_image: true,
                 checkpoint: None,
                 ..bed.clone()

@@ -102,7 +102,9 @@ pub fn from_toml<T: DeserializeOwned>(text: &str, path: &Path) -> Result<T> {
 
 /// Read a TOML or JSON options file (by its extension: `.json` is JSON).
 pub fn read_file<T: DeserializeOwned>(path: &Path) -> Result<(T, String)> {
-    let text = std::fs::read_to_string(path).map_err(|e| Error::io(path, e))?;
+    let bytes = std::fs::read(path).map_err(|e| Error::io(path, e))?;
+    crate::io::text::check_text(&bytes, false).map_err(|e| e.in_file(path))?;
+    let text = String::from_utf8_lossy(&bytes).into_owned();
     let value = if path.extension().is_some_and(|x| x == "json") {
         serde_json::from_str(&text)
             .map_err(|e| Error::parse(e.line(), "json", e.to_string()).in_file(path))?

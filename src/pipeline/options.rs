@@ -85,6 +85,12 @@ impl PsdOptions {
                         path = b.join(path);
                     }
                 }
+                if !path.exists() && !name.contains(['/', '.', '\\']) {
+                    return Err(Error::invalid(
+                        format!("--psd `{name}`"),
+                        "is neither a built-in PSD (cement140, cement141, cement152) nor a file",
+                    ));
+                }
                 return crate::io::psd_table::read_file(&path);
             }
             Some(PsdModelName::Mono) => PsdModel::Mono {
@@ -392,17 +398,24 @@ pub(crate) fn bad(key: &str, value: impl std::fmt::Display, what: &str) -> Error
 /// assert!(cempack::pipeline::parse_size("10x0x10").is_err());
 /// ```
 pub fn parse_size(s: &str) -> Result<[usize; 3]> {
-    let bad = |what: &str| Error::invalid(format!("--size `{s}`"), what.to_string());
+    let bad = |what: &str| {
+        Error::invalid(
+            format!("--size `{}`", crate::error::short_token(s)),
+            what.to_string(),
+        )
+    };
     let nums: Vec<usize> = s
         .split(['x', 'X'])
         .map(|p| p.trim().parse::<usize>().ok().filter(|&n| n > 0))
         .collect::<Option<Vec<_>>>()
         .ok_or_else(|| bad("expected N or NXxNYxNZ with positive integers"))?;
-    match nums.as_slice() {
-        [n] => Ok([*n; 3]),
-        [a, b, c] => Ok([*a, *b, *c]),
-        _ => Err(bad("expected N or NXxNYxNZ")),
-    }
+    let dims = match nums.as_slice() {
+        [n] => [*n; 3],
+        [a, b, c] => [*a, *b, *c],
+        _ => return Err(bad("expected N or NXxNYxNZ")),
+    };
+    crate::lattice::checked_voxels(dims, &format!("--size `{}`", crate::error::short_token(s)))?;
+    Ok(dims)
 }
 
 /// Parse a memory size: `800M`, `8G`, `1.5GiB`, or bytes.
@@ -485,16 +498,17 @@ impl GenerateOptions {
         if let Some(d) = self.max_diameter_um {
             positive("max-diameter-um", d)?;
         }
-        if !(self.resolution_um.is_finite() && self.resolution_um > 0.0) {
-            return Err(bad(
-                "resolution-um",
-                self.resolution_um,
-                "must be a positive number of um per voxel",
-            ));
-        }
+        crate::lattice::check_resolution(self.resolution_um, "--resolution-um")?;
         if let Some(c) = self.cof {
             if !(c.is_finite() && c >= 0.0) {
                 return Err(bad("cof", c, "must be a non-negative number"));
+            }
+            if self.method == Method::Rsa {
+                return Err(bad(
+                    "cof",
+                    c,
+                    "sets the packing engine's friction; it has no effect with --method rsa (use --method pack or auto)",
+                ));
             }
         }
         positive("tolerance", self.tolerance)?;

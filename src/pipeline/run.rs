@@ -5,6 +5,7 @@ use crate::clinker::ClinkerData;
 use crate::error::{Error, Result};
 use crate::export::{self, ExportOptions, Format, SolidPhases, VoxelValues};
 use crate::generate::{self, Generated, Job, Method, OutputSpec};
+use crate::io::output_set::OutputSet;
 use crate::io::vcctl::{IdScheme, WriteOptions};
 use crate::mix::{parse_phase_arg, PhaseSpec, Target};
 use crate::pack_method::{self, CofSource, PackMethod, PackReport, TableOrigin};
@@ -349,6 +350,21 @@ pub fn pack_method(o: &GenerateOptions) -> PackMethod {
     m
 }
 
+/// The checks of `--ids cemhyd3d`: a 100^3 box and phases CEMHYD3D 3.0 has ids for.
+fn check_cemhyd3d_job(o: &GenerateOptions, job: &Job) -> Result<()> {
+    if o.ids != IdScheme::Cemhyd3d {
+        return Ok(());
+    }
+    if job.lattice.dims != [100, 100, 100] {
+        return Err(Error::invalid(
+            "--ids cemhyd3d",
+            "needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images",
+        ));
+    }
+    let cement = cement_of(o)?;
+    check_cemhyd3d_mix(job, cement.clinker.as_ref().map(|c| &c.0))
+}
+
 /// Run one generation: check the outputs, place (RSA or the engine), distribute the
 /// clinker phases, write the images, exports and summary. Nothing is printed.
 pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
@@ -356,16 +372,7 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     let progress = ctx.progress;
     let job = job_of(o, ctx.base.as_deref())?;
     let out = output_spec(o);
-    if out.write.ids == IdScheme::Cemhyd3d && job.lattice.dims != [100, 100, 100] {
-        return Err(Error::invalid(
-            "--ids cemhyd3d",
-            "needs --size 100: CEMHYD3D 3.0 reads only 100x100x100 images",
-        ));
-    }
-    if out.write.ids == IdScheme::Cemhyd3d {
-        let cement = cement_of(o)?;
-        check_cemhyd3d_mix(&job, cement.clinker.as_ref().map(|c| &c.0))?;
-    }
+    check_cemhyd3d_job(o, &job)?;
     // The mix plan, computed once: every step below reads it.
     let plan = generate::plan(&job, &crate::GrainLibrary::new())?;
     check_memory(o, &job, &plan, cement_of(o)?.clinker.is_some())?;
@@ -383,12 +390,23 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         },
         ..Default::default()
     };
-    let export_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
+    // The folder's lock first: a second run into it is refused here, before any check
+    // that the first run's files could change; what a killed run left is tidied.
+    out.check_name()?;
+    let set = OutputSet::begin(&out.dir)?;
+    let final_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
     for &f in &formats {
-        export::check_output_with(f, &export_path(f), o.force, &export_opts)?;
+        export::check_output_with(f, &final_path(f), o.force, &export_opts)?;
     }
     let cement = cement_of(o)?;
     out.check()?;
+    // Every file is written into the stage folder and moved into place at the end.
+    let final_out = out;
+    let out = OutputSpec {
+        dir: set.stage_dir().to_path_buf(),
+        ..final_out.clone()
+    };
+    let export_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
     let (mut g, method_reason, packing) = match o.method {
         Method::Rsa => (generate::place(&job, plan, progress)?, None, None),
         Method::Pack | Method::Auto => pack_or_auto(o, &job, plan, progress)?,
@@ -454,7 +472,10 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
             4,
         )?);
     }
-    let shown_dir = ctx.record_dir.clone().unwrap_or_else(|| out.dir.clone());
+    let shown_dir = ctx
+        .record_dir
+        .clone()
+        .unwrap_or_else(|| final_out.dir.clone());
     let shown = OutputSpec {
         dir: shown_dir.clone(),
         ..out.clone()
@@ -532,6 +553,8 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     summary.method_reason = method_reason;
     summary.packing = packing;
     generate::write_summary(&out.paths()[3], &summary)?;
+    let record = format!("{}.json", out.name);
+    set.commit(&[record.as_str()])?;
     Ok(Outcome {
         summary,
         outputs: paths,
@@ -671,6 +694,13 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
     let lib = crate::GrainLibrary::new();
     let plan = generate::plan(&job, &lib)?;
     let solid = generate::solid_fraction_of(&job)?;
+    // What the run would refuse before it starts, refused here too.
+    output_spec(o).check_name()?;
+    check_cemhyd3d_job(o, &job)?;
+    if let Some(list) = &o.export {
+        Format::parse_list(list)?;
+    }
+    let memory = check_memory(o, &job, &plan, cement_of(o)?.clinker.is_some());
     let mut s = String::new();
     let d = job.lattice.dims;
     let _ = writeln!(
@@ -734,6 +764,11 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
                 );
             }
         }
+    }
+    // The estimate is what a dry run is for: a job too large for the memory is said,
+    // not refused.
+    if let Err(e) = memory {
+        let _ = writeln!(s, "the run would be refused: {e}");
     }
     Ok(s)
 }

@@ -293,7 +293,7 @@ fn cli_distribute_round_trips_through_the_img_reader() {
     assert_eq!(json["clinker"]["splits"][0]["name"], "silicates");
     let svg = std::fs::read_to_string(dir.join("out/paste-c-sr-silicates.svg")).unwrap();
     assert!(svg.contains("silicates split"));
-    // The same command again gives the same bytes.
+    // The same command again gives the same bytes (--force: the outputs exist).
     let first = std::fs::read(&out).unwrap();
     let o = cempack(&[
         "distribute",
@@ -305,6 +305,7 @@ fn cli_distribute_round_trips_through_the_img_reader() {
         "--seed",
         "3",
         "--quiet",
+        "--force",
         "--out",
         out.to_str().unwrap(),
     ]);

@@ -1,6 +1,7 @@
 //! The one integration-test binary. Each module covers one area.
 
 mod analysis;
+mod bad_input;
 mod batch;
 mod calibrate;
 mod cell;
@@ -16,5 +17,6 @@ mod pack_method;
 mod periodicity;
 mod psd;
 mod render;
+mod robust;
 mod spheres;
 mod vcctl;

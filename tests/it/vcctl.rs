@@ -236,7 +236,11 @@ fn arb_img() -> impl Strategy<Value = PhaseImage> {
 fn arb_pimg() -> impl Strategy<Value = ParticleImage> {
     (1usize..6, 1usize..6, 1usize..6).prop_flat_map(|(nx, ny, nz)| {
         proptest::collection::vec(
-            prop_oneof![Just(0u32), 2u32..100, 2u32..=u32::MAX],
+            prop_oneof![
+                Just(0u32),
+                2u32..100,
+                2u32..=vcctl::max_particle_id(nx * ny * nz)
+            ],
             nx * ny * nz,
         )
         .prop_map(move |ids| ParticleImage {

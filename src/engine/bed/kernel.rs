@@ -479,7 +479,7 @@ impl Bed {
         let noise = self.noise.at(t);
         if vib > 0.0 {
             let dir = (noise.bits(id, SLOT_VIBRATION) % 4) as usize;
-            f[dir / 2] += if dir % 2 == 0 { vib } else { -vib };
+            f[dir / 2] += if dir.is_multiple_of(2) { vib } else { -vib };
         }
         let (ce, sv) = self.params.effective_ce_sv();
         let mut psum = [0.0f64; 3];

@@ -471,7 +471,7 @@ impl Bed {
                     let free = nb.iter().all(|&(j, d)| {
                         self.cache
                             .get(s, self.shape_of[j as usize], d)
-                            .map_or(true, |e| e.mask & REST_BIT == 0)
+                            .is_none_or(|e| e.mask & REST_BIT == 0)
                     });
                     if free {
                         self.push_grain(s, p);

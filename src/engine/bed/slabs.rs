@@ -73,7 +73,7 @@ impl Pace {
     /// the one not picked.
     pub(super) fn pick(&self, t: u64) -> (bool, bool) {
         if self.alternate {
-            return (t % 2 == 0, false);
+            return (t.is_multiple_of(2), false);
         }
         if self.slab == 0.0 {
             return (true, false);

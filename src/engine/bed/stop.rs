@@ -148,7 +148,7 @@ impl Bed {
             }
             let st = self.step();
             each(self)?;
-            if st.iteration % 10 == 0 || st.iteration == 1 {
+            if st.iteration.is_multiple_of(10) || st.iteration == 1 {
                 progress.update(
                     "pack",
                     st.iteration,

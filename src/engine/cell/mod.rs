@@ -292,7 +292,7 @@ impl Cell {
                     shapes.len() - 1
                 }
             };
-            shape_of.extend(std::iter::repeat(s).take(c.count));
+            shape_of.extend(std::iter::repeat_n(s, c.count));
         }
         let solid: u64 = shape_of.iter().map(|&s| shapes[s].volume as u64).sum();
         let dims = start_dims(spec.dims, solid, params.start_fraction);
@@ -471,7 +471,7 @@ impl Cell {
         let vib = self.vib[self.shape_of[i]];
         if vib > 0.0 {
             let dir = (noise.bits(id, SLOT_VIBRATION) % 6) as usize;
-            f[dir / 2] += if dir % 2 == 0 { vib } else { -vib };
+            f[dir / 2] += if dir.is_multiple_of(2) { vib } else { -vib };
         }
         let (ce, sv) = self.params.contact.effective_ce_sv();
         let mut psum = [0.0f64; 3];
@@ -579,7 +579,7 @@ impl Cell {
                 return CellStop::IterationCap;
             }
             let free: Vec<usize> = (0..3)
-                .filter(|&k| target.map_or(true, |t| self.dims[k] > t[k]))
+                .filter(|&k| target.is_none_or(|t| self.dims[k] > t[k]))
                 .collect();
             if free
                 .iter()

@@ -151,6 +151,7 @@ fn run_job(
                 let mut o = pack_options(&plan.dir, job)?;
                 o.seed = job.seed;
                 o.out = tmp.clone();
+                o.force = true;
                 o.threads = threads;
                 let bed = pipeline::pack(&o, &crate::progress::Silent)?;
                 record.packing_fraction = Some(bed.measures.packing_fraction_bulk);

@@ -7,6 +7,9 @@ use crate::pipeline::{self, GenerateOptions, PackOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
+/// The most jobs one plan may make (formats/limits.md).
+pub const MAX_JOBS: usize = 100_000;
+
 /// Which command the jobs of a plan run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum JobCommand {
@@ -201,6 +204,8 @@ pub(super) fn read_plan(path: &Path) -> Result<Plan> {
     let mut sweep: Vec<(String, Vec<Vec<String>>)> = Vec::new();
     let mut sweep_values: Vec<Vec<toml::Value>> = Vec::new();
     let mut csv_rows: Option<Vec<Point>> = None;
+    // The jobs CSV and the line of each of its rows, for errors in a row's values.
+    let mut csv_lines: Option<(PathBuf, Vec<usize>)> = None;
     let check_key = |section: &str, key: &str| -> Result<String> {
         let flag = key.replace('_', "-");
         let line = line_of(&text, Some(section), key);
@@ -258,7 +263,9 @@ pub(super) fn read_plan(path: &Path) -> Result<Plan> {
             "jobs" => {
                 let f = value.as_str().with_context(|| format!("{p}:{line}: jobs: must be the path of a CSV file"))?;
                 let csv = dir.join(f);
-                csv_rows = Some(read_jobs_csv(&csv, &known)?);
+                let (rows, lines) = read_jobs_csv(&csv, &known)?;
+                csv_rows = Some(rows);
+                csv_lines = Some((csv.clone(), lines));
             }
             other => bail!("{p}:{line}: {other}: unknown key; a plan has seed, replicates, jobs, [generate] or [pack], and [sweep]"),
         }
@@ -273,6 +280,18 @@ pub(super) fn read_plan(path: &Path) -> Result<Plan> {
                 line_of(&text, Some("sweep"), k)
             );
         }
+    }
+    // Counted before anything is materialised: a plan of a million jobs is refused at
+    // once rather than built for minutes.
+    let points_n: u128 = match &csv_rows {
+        Some(rows) => rows.len() as u128,
+        None => sweep.iter().map(|(_, v)| v.len() as u128).product(),
+    };
+    let jobs_n = points_n * replicates as u128;
+    if jobs_n > MAX_JOBS as u128 {
+        bail!(
+            "{p}: the plan makes {jobs_n} jobs ({points_n} parameter points x {replicates} replicates); a plan may make at most {MAX_JOBS}: split it into several plans"
+        );
     }
     // The points: cartesian product of the sweep (first key outermost), or CSV rows.
     let mut points: Vec<Point> = vec![(BTreeMap::new(), toml::Table::new())];
@@ -369,6 +388,12 @@ pub(super) fn read_plan(path: &Path) -> Result<Plan> {
                 crate::Error::Parse { field, message, .. } => (field, message),
                 other => (String::new(), other.to_string()),
             };
+            if let Some((csv, lines)) = &csv_lines {
+                let row = job.index / replicates.max(1) as usize;
+                if let Some(line) = lines.get(row) {
+                    bail!("{}:{line}: {key}: job {}: {msg}", csv.display(), job.id);
+                }
+            }
             bail!("{p}:{}: {key}: job {}: {msg}", locate(&key), job.id);
         }
     }
@@ -451,14 +476,14 @@ pub(super) fn pack_options(_dir: &Path, job: &PlannedJob) -> crate::Result<PackO
     options_of(job, &[])
 }
 
-pub(super) fn read_jobs_csv(path: &Path, known: &[String]) -> Result<Vec<Point>> {
+pub(super) fn read_jobs_csv(path: &Path, known: &[String]) -> Result<(Vec<Point>, Vec<usize>)> {
     let text = std::fs::read_to_string(path)
         .with_context(|| format!("{}: cannot read the jobs file", path.display()))?;
     let mut lines = text
         .lines()
         .enumerate()
         .filter(|(_, l)| !l.trim().is_empty() && !l.starts_with('#'));
-    let (_, header) = lines
+    let (header_at, header) = lines
         .next()
         .with_context(|| format!("{}: the jobs file is empty", path.display()))?;
     let keys: Vec<String> = header
@@ -468,13 +493,16 @@ pub(super) fn read_jobs_csv(path: &Path, known: &[String]) -> Result<Vec<Point>>
     for k in &keys {
         if RESERVED.contains(&k.as_str()) || !known.contains(k) {
             bail!(
-                "{}:1: {k}: not a flag of `cempack generate` a job may set",
-                path.display()
+                "{}:{}: {k}: not a flag of `cempack generate` a job may set",
+                path.display(),
+                header_at + 1
             );
         }
     }
     let mut rows = Vec::new();
+    let mut at = Vec::new();
     for (i, l) in lines {
+        at.push(i + 1);
         let f: Vec<&str> = l.split(',').map(str::trim).collect();
         if f.len() != keys.len() {
             bail!(
@@ -498,5 +526,5 @@ pub(super) fn read_jobs_csv(path: &Path, known: &[String]) -> Result<Vec<Point>>
     if rows.is_empty() {
         bail!("{}: the jobs file has no rows", path.display());
     }
-    Ok(rows)
+    Ok((rows, at))
 }
