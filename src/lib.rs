@@ -16,6 +16,8 @@
 //! - [`image`]: in-memory phase and particle-id images;
 //! - [`rng`]: the one portable seeded generator (xoshiro256++ seeded by SplitMix64);
 //! - [`rsa`]: random sequential addition (RSA), as VCCTL genmic places grains;
+//! - [`shape`]: real cement grain shapes (spherical-harmonic expansions), their voxel
+//!   bodies and a cache of bodies;
 //! - [`engine`]: the paper's discrete packing engine (RSA cloud, pseudo-contact mechanics);
 //! - [`calibrate`]: calibration tables, packing fraction against the friction
 //!   coefficient, and the lookup of `cof` from a target;
@@ -60,6 +62,7 @@ pub mod psd;
 pub mod render;
 pub mod rng;
 pub mod rsa;
+pub mod shape;
 pub mod study;
 pub mod summary;
 

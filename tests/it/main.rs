@@ -18,5 +18,6 @@ mod periodicity;
 mod psd;
 mod render;
 mod robust;
+mod shape;
 mod spheres;
 mod vcctl;
