@@ -484,16 +484,16 @@ impl Bed {
                 }
                 let solid: u64 = self.profile.iter().map(|&v| v as u64).sum();
                 let total = self.dims.iter().map(|&d| d as u64).product::<u64>();
-                return Err(Error::Placement {
-                    phase: "grain".into(),
-                    diameter: sh.diameter,
-                    placed,
-                    count,
-                    tries: self.params.rsa_tries,
-                    reached: solid as f64 / total as f64,
-                    target: (solid + ((count - placed) as u64) * sh.volume as u64) as f64
-                        / total as f64,
-                });
+                let [x, y, z] = self.dims;
+                return Err(Error::invalid(
+                    "size",
+                    format!(
+                        "the bed's RSA start placed {placed} of {count} grains of diameter {} voxels in {x}x{y}x{z} (solid fraction {:.4}) and found no room for the next after {} tries; give a taller box (a larger LZ in --size, or LXxLY alone to size it from the grains) or fewer grains",
+                        sh.diameter,
+                        solid as f64 / total as f64,
+                        self.params.rsa_tries
+                    ),
+                ));
             }
             self.classes.push(ClassCount {
                 diameter: sh.diameter,
