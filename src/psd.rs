@@ -207,6 +207,12 @@ impl Psd {
         if total.is_nan() || total <= 0.0 {
             return Err(Error::invalid("psd", "the fractions sum to zero"));
         }
+        if total.is_infinite() {
+            return Err(Error::invalid(
+                "psd",
+                "the fractions sum to more than the largest number (1.8e308): give them as fractions or percent",
+            ));
+        }
         points.sort_by(|a, b| a.0.total_cmp(&b.0));
         for p in &mut points {
             p.1 /= total;
@@ -282,7 +288,9 @@ impl Psd {
                     if r < 1.0 {
                         1
                     } else {
-                        2 * r as u32
+                        // Saturating: a diameter past u32::MAX voxels is refused later
+                        // against the box, never wrapped here.
+                        2 * (r.min((u32::MAX / 2) as f64) as u32)
                     }
                 }
             };
@@ -397,6 +405,22 @@ mod tests {
     fn erf_is_accurate() {
         assert!((erf(0.5) - 0.520_499_877_813_046_5).abs() < 2e-7);
         assert!((erf(-1.0) + 0.842_700_792_949_714_9).abs() < 2e-7);
+    }
+
+    /// Fuzz finding: a diameter past 2^32 voxels made `2 * r as u32` overflow.
+    #[test]
+    fn huge_diameters_saturate_their_class() {
+        let p = Psd::new(vec![(1.8e19, 0.5), (3.0, 0.5)]).unwrap();
+        let c = p.classes(Digitisation::Paper, 0.5);
+        assert_eq!(c[0].0, u32::MAX - 1);
+        assert_eq!(p.classes(Digitisation::Genmic, 1.0)[0].0, u32::MAX);
+    }
+
+    /// Fractions whose sum is infinite are refused, not normalised to zeros.
+    #[test]
+    fn fractions_summing_to_infinity_are_refused() {
+        let e = Psd::new(vec![(1.0, 1e308), (2.0, 1e308)]).unwrap_err();
+        assert!(e.to_string().contains("largest number"), "{e}");
     }
 
     #[test]
