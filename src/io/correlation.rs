@@ -58,9 +58,13 @@ impl Correlation {
     /// let c = cempack::io::correlation::read("2\n0 0.5\n2 0.3\n".as_bytes()).unwrap();
     /// assert!((c.interpolate(1.0).unwrap() - 0.4).abs() < 1e-12);
     /// assert!(c.interpolate(2.5).is_none());
+    /// assert!(c.interpolate(f64::NAN).is_none());
     /// ```
     pub fn interpolate(&self, r_um: f64) -> Option<f64> {
         let p = &self.points;
+        if r_um.is_nan() {
+            return None;
+        }
         if r_um <= 0.0 {
             return Some(p[0].1);
         }
