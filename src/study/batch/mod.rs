@@ -193,6 +193,27 @@ fn run_job(
     result
 }
 
+/// The jobs of a plan as `batch` reads and checks it (every job's options read and
+/// resolved), running nothing: `(id, seed)` of each job in plan order. An error names
+/// the plan's file, line and key.
+///
+/// ```
+/// let dir = std::env::temp_dir().join(format!("cempack-doc-plan-{}", std::process::id()));
+/// std::fs::create_dir_all(&dir).unwrap();
+/// let plan = dir.join("plan.toml");
+/// std::fs::write(&plan, "replicates = 2\n[generate]\nsize = 30\n[sweep]\nwc = [0.4, 0.5]\n").unwrap();
+/// let jobs = cempack::study::batch::plan_jobs(&plan).unwrap();
+/// assert_eq!(jobs.len(), 4);
+/// # std::fs::remove_dir_all(&dir).unwrap();
+/// ```
+pub fn plan_jobs(plan: &Path) -> Result<Vec<(String, u64)>> {
+    Ok(read_plan(plan)?
+        .jobs
+        .into_iter()
+        .map(|j| (j.id, j.seed))
+        .collect())
+}
+
 /// Run a batch: the plan's jobs (or the options' slice of them) not yet complete, the
 /// manifest written beside them. Returns what a terminal shows on stdout: the job list
 /// of a dry run, the SLURM script of `emit_slurm`, else nothing; progress and the end

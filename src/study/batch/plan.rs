@@ -56,6 +56,9 @@ pub(super) const RESERVED: &[&str] = &[
     "max-memory",
 ];
 
+/// The most jobs a plan may make (points x replicates), counted before they are made.
+pub(super) const MAX_JOBS: usize = 10_000;
+
 /// A point of a plan: the options as written (for names and records) and as typed values.
 pub(super) type Point = (BTreeMap<String, Vec<String>>, toml::Table);
 
@@ -274,6 +277,22 @@ pub(super) fn read_plan(path: &Path) -> Result<Plan> {
             );
         }
     }
+    // The size of the plan, counted before any job is made.
+    let n_points = match &csv_rows {
+        Some(rows) => Some(rows.len()),
+        None => sweep
+            .iter()
+            .try_fold(1usize, |n, (_, vals)| n.checked_mul(vals.len())),
+    };
+    let n_jobs = n_points.and_then(|n| n.checked_mul(replicates as usize));
+    if !matches!(n_jobs, Some(n) if n <= MAX_JOBS) {
+        let count = |n: Option<usize>| n.map_or("more than 2^64".to_string(), |n| n.to_string());
+        bail!(
+            "{p}: the plan makes {} points x {replicates} replicates = {} jobs, more than the limit of {MAX_JOBS}; split it into several plans",
+            count(n_points),
+            count(n_jobs)
+        );
+    }
     // The points: cartesian product of the sweep (first key outermost), or CSV rows.
     let mut points: Vec<Point> = vec![(BTreeMap::new(), toml::Table::new())];
     if let Some(rows) = csv_rows {
@@ -347,7 +366,8 @@ pub(super) fn read_plan(path: &Path) -> Result<Plan> {
     let section = command.name();
     let locate =
         |key: &str| line_of(&text, Some("sweep"), key).max(line_of(&text, Some(section), key));
-    for job in &jobs {
+    // (The replicates of a point share its options: the first one is checked.)
+    for job in jobs.iter().filter(|j| j.replicate == 1) {
         let checked = match command {
             JobCommand::Pack => pack_options(&dir, job).and_then(|o| o.validate()),
             JobCommand::Generate => generate_options(&dir, job).and_then(|o| {
