@@ -8,6 +8,7 @@ mod cemhyd3d;
 mod clinker;
 mod common;
 mod export;
+mod fuzz;
 mod generate;
 mod layout;
 mod mix;
