@@ -40,6 +40,8 @@ thread_local! {
     static PEAK: Cell<isize> = const { Cell::new(0) };
     /// Inside a fuzz case: panics are reported by the case, not by the panic hook.
     static QUIET: Cell<bool> = const { Cell::new(false) };
+    /// Where the last panic of a fuzz case was.
+    static PANIC_AT: std::cell::RefCell<String> = const { std::cell::RefCell::new(String::new()) };
 }
 
 /// Silence the panic hook inside fuzz cases (a shrinking run panics many times, and a
@@ -49,7 +51,10 @@ fn quiet_panics_in_cases() {
     ONCE.call_once(|| {
         let default = std::panic::take_hook();
         std::panic::set_hook(Box::new(move |info| {
-            if !QUIET.with(|q| q.get()) {
+            if QUIET.with(|q| q.get()) {
+                let at = info.location().map(|l| l.to_string()).unwrap_or_default();
+                PANIC_AT.with(|p| *p.borrow_mut() = at);
+            } else {
                 default(info)
             }
         }));
@@ -257,7 +262,8 @@ pub fn run_case(
             .cloned()
             .or_else(|| p.downcast_ref::<&str>().map(|s| s.to_string()))
             .unwrap_or_default();
-        return Err(fail(format!("panicked: {msg}")));
+        let at = PANIC_AT.with(|p| p.borrow().clone());
+        return Err(fail(format!("panicked: {msg} (at {at})")));
     }
     if peak > cap(input.len()) {
         return Err(fail(format!(
@@ -276,12 +282,12 @@ pub fn run_case(
 // ---------------------------------------------------------------------------------------
 // Inputs.
 
-/// Cases per strategy and reader: `CEMPACK_FUZZ_CASES`, else 400.
+/// Cases per strategy and reader: `CEMPACK_FUZZ_CASES`, else 1000.
 fn cases() -> u32 {
     std::env::var("CEMPACK_FUZZ_CASES")
         .ok()
         .and_then(|s| s.parse().ok())
-        .unwrap_or(400)
+        .unwrap_or(1000)
 }
 
 fn runner(salt: u64) -> TestRunner {
@@ -338,7 +344,7 @@ const NUMBERS: &[&str] = &[
 ];
 
 /// Header sizes that overflow or that no file of the corpus holds (only through
-/// [`huge_dims`]).
+/// [`huge_sizes`]).
 const HUGE_DIMS: &[&str] = &[
     "100000",
     "4294967296",
@@ -348,14 +354,16 @@ const HUGE_DIMS: &[&str] = &[
     "1000",
 ];
 
-/// Whether `.img`/`.pimg` inputs whose header announces more voxels than
-/// [`SMALL_HEADER_VOXELS`] are run (`CEMPACK_FUZZ_HUGE_DIMS=0` skips them): those are
-/// the checked voxel count and header-against-file-size work of issue 24, item 1.
-fn huge_dims() -> bool {
-    std::env::var("CEMPACK_FUZZ_HUGE_DIMS").map_or(true, |v| v != "0")
+/// Whether inputs that give huge sizes are run (`CEMPACK_FUZZ_HUGE_SIZES=0` skips
+/// them): `.img`/`.pimg` headers announcing more voxels than [`SMALL_HEADER_VOXELS`],
+/// and configs with a number above [`SMALL_NUMBER`] for [`fuzz_config_resolved`]. Those
+/// are the checked voxel counts and the sizes checked before shapes are built of issue
+/// 24, item 1.
+fn huge_sizes() -> bool {
+    std::env::var("CEMPACK_FUZZ_HUGE_SIZES").map_or(true, |v| v != "0")
 }
 
-/// With [`huge_dims`] off, headers announcing more voxels than this are skipped.
+/// With [`huge_sizes`] off, headers announcing more voxels than this are skipped.
 const SMALL_HEADER_VOXELS: u128 = 1 << 22;
 
 /// Tokens the readers look for, to splice into inputs.
@@ -419,7 +427,7 @@ enum Mutation {
     Truncate(Index),
     Duplicate(Index, usize, Index),
     Number(Index, Index),
-    /// A header size of an image replaced by a huge value ([`huge_dims`]).
+    /// A header size of an image replaced by a huge value ([`huge_sizes`]).
     HeaderDims(Index, Index),
 }
 
@@ -437,7 +445,7 @@ fn mutation(images: bool) -> BoxedStrategy<Mutation> {
         (idx(), idx()).prop_map(|(i, r)| Mutation::Number(i, r)),
         (idx(), idx()).prop_map(|(i, r)| Mutation::Number(i, r)),
     ];
-    if images && huge_dims() {
+    if images && huge_sizes() {
         prop_oneof![
             8 => common,
             1 => (idx(), idx()).prop_map(|(i, r)| Mutation::HeaderDims(i, r)),
@@ -679,9 +687,9 @@ fn header_voxels(b: &[u8]) -> Option<u128> {
     any.then_some(n)
 }
 
-/// With [`huge_dims`] off: skip images whose header announces many voxels.
+/// With [`huge_sizes`] off: skip images whose header announces many voxels.
 fn skip_huge_header(b: &[u8]) -> bool {
-    !huge_dims() && header_voxels(b).is_some_and(|n| n > SMALL_HEADER_VOXELS)
+    !huge_sizes() && header_voxels(b).is_some_and(|n| n > SMALL_HEADER_VOXELS)
 }
 
 /// A headerless CEMHYD3D 3.0 image: 100^3 values.
@@ -1053,4 +1061,72 @@ fn fuzz_regression_plan_size() {
         e.ends_with("the plan makes 1 points x 100000 replicates = 100000 jobs, more than the limit of 10000; split it into several plans"),
         "{e}"
     );
+}
+
+/// The keys whose values size grains or boxes.
+const SIZE_KEYS: &[&str] = &[
+    "radius",
+    "diameter",
+    "diameter-um",
+    "max-diameter-um",
+    "median-um",
+    "x0-um",
+    "size",
+    "box",
+    "bed-height",
+    "count",
+    "min-diameter",
+];
+
+/// With [`huge_sizes`] off, a size key's number above this skips the input.
+const SMALL_NUMBER: f64 = 200.0;
+
+/// With [`huge_sizes`] off: skip configs whose sizes (a number above [`SMALL_NUMBER`],
+/// not finite or too long to read, on the line of a [`SIZE_KEYS`] key) or resolution
+/// (below 0.05 um) ask for grains or boxes beyond what the box checks of item 1 refuse.
+fn skip_huge_numbers(b: &[u8]) -> bool {
+    if huge_sizes() {
+        return false;
+    }
+    b.split(|&c| c == b'\n').any(|line| {
+        let Some(eq) = line.iter().position(|&c| c == b'=') else {
+            return false;
+        };
+        let key = String::from_utf8_lossy(&line[..eq]);
+        let key = key.trim().trim_matches('"');
+        // TOML integers may hold `_` and be written in hex, octal or binary.
+        let value: Vec<u8> = line[eq..].iter().copied().filter(|&c| c != b'_').collect();
+        let radix = value.windows(2).any(|w| matches!(w, b"0x" | b"0o" | b"0b"));
+        let vals: Vec<Option<f64>> = numbers(&value)
+            .iter()
+            .map(|&(s, e)| String::from_utf8_lossy(&value[s..e]).parse::<f64>().ok())
+            .chain(radix.then_some(None))
+            .collect();
+        if key.starts_with("resolution") {
+            return vals.iter().any(|v| !v.is_some_and(|v| v.abs() >= 0.05));
+        }
+        SIZE_KEYS.contains(&key)
+            && vals
+                .iter()
+                .any(|v| !v.is_some_and(|v| v.abs() <= SMALL_NUMBER))
+    })
+}
+
+/// A config read on to what a run resolves from it: the generate job (PSDs, cement,
+/// phases, the box) and the pack bed (its classes and counts).
+#[test]
+fn fuzz_config_resolved() {
+    use cempack::pipeline::{config, GenerateOptions, PackOptions};
+    let mut seeds = corpus("config-toml");
+    seeds.extend(corpus("pack-toml"));
+    fuzz("config-resolved", seeds, false, skip_huge_numbers, &|b| {
+        let text = String::from_utf8_lossy(b);
+        let path = Path::new("fuzz.toml");
+        if let Ok(o) = config::from_toml::<GenerateOptions>(&text, path) {
+            let _ = cempack::pipeline::job_of(&o, None);
+        }
+        if let Ok(o) = config::from_toml::<PackOptions>(&text, path) {
+            let _ = o.bed();
+        }
+    });
 }
