@@ -1053,6 +1053,20 @@ fn fuzz_regression_plan_size() {
         });
         assert!(r.is_ok(), "{r:?}");
     }
+    // A value with a `\` (here a Windows path in a sweep, and a cell of a jobs CSV) made
+    // the job's name recurse without end: a stack overflow.
+    std::fs::write(
+        &plan,
+        "[generate]\nsize = 30\n[sweep]\npsd = [\"C:\\\\data\\\\x.psd\", \"a\\\\b\"]\n",
+    )
+    .unwrap();
+    let e = cempack::study::batch::plan_jobs(&plan)
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("x.psd"), "{e}");
+    std::fs::write(dir.join("jobs.csv"), "psd,wc\ncement140,0.4\\\\5\n").unwrap();
+    std::fs::write(&plan, "jobs = \"jobs.csv\"\n[generate]\nsize = 30\n").unwrap();
+    assert!(cempack::study::batch::plan_jobs(&plan).is_err());
     std::fs::write(&plan, "replicates = 100000\n[generate]\nsize = 30\n").unwrap();
     let e = cempack::study::batch::plan_jobs(&plan)
         .unwrap_err()

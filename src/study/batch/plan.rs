@@ -137,11 +137,13 @@ pub(super) fn slug(s: &str) -> String {
         Some(rest) if rest.starts_with(|c: char| c.is_ascii_digit()) => format!("m{rest}"),
         _ => t.trim_matches('-').to_string(),
     };
-    // A path keeps only its file name.
+    // A path keeps only its file name: the last part between `/` or `\\` (each a
+    // separator on every system, so that the name holds neither and this recursion is
+    // one deep; `Path::file_name` on Unix kept a `\\`, and the recursion had no end).
     let base = if s.contains(['/', '\\']) {
-        Path::new(s)
-            .file_name()
-            .map(|f| slug(&f.to_string_lossy()))
+        s.split(['/', '\\'])
+            .rfind(|c| !c.is_empty() && *c != "." && *c != "..")
+            .map(slug)
             .unwrap_or(t)
     } else {
         t
@@ -519,4 +521,18 @@ pub(super) fn read_jobs_csv(path: &Path, known: &[String]) -> Result<Vec<Point>>
         bail!("{}: the jobs file has no rows", path.display());
     }
     Ok(rows)
+}
+
+#[cfg(test)]
+mod tests {
+    /// Fuzz finding: a value with a `\` (a Windows path) recursed without end (a stack
+    /// overflow) on Unix, where `\` is no separator of `Path`.
+    #[test]
+    fn slug_of_a_path_is_its_file_name() {
+        assert_eq!(super::slug("C:\\data\\lab.psd"), "lab.psd");
+        assert_eq!(super::slug("a\\b"), "b");
+        assert_eq!(super::slug("dir/cement 140.psd"), "cement-140.psd");
+        assert_eq!(super::slug("dir/"), "dir");
+        assert_eq!(super::slug("-0.5"), "m0.5");
+    }
 }
