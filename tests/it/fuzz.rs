@@ -181,6 +181,13 @@ fn abort_with_case(what: &str) -> ! {
     std::process::abort();
 }
 
+/// `CEMPACK_FUZZ_LOG=1`: each input is written to `fuzz-failures/last-<reader>.bin`
+/// before its case runs (what a stack overflow, which aborts unannounced, ran on).
+fn log_inputs() -> bool {
+    static L: OnceLock<bool> = OnceLock::new();
+    *L.get_or_init(|| std::env::var_os("CEMPACK_FUZZ_LOG").is_some())
+}
+
 fn failures_dir() -> PathBuf {
     PathBuf::from(env!("CARGO_TARGET_TMPDIR")).join("fuzz-failures")
 }
@@ -236,6 +243,10 @@ pub fn run_case(
         .unwrap()
         .insert(id, (Instant::now(), reader, input.to_vec()));
     *counts().lock().unwrap().entry(reader).or_default() += 1;
+    if log_inputs() {
+        let _ = std::fs::create_dir_all(failures_dir());
+        let _ = std::fs::write(failures_dir().join(format!("last-{reader}.bin")), input);
+    }
     CURRENT.with(|c| c.set(0));
     PEAK.with(|p| p.set(0));
     QUIET.with(|q| q.set(true));
