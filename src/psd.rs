@@ -289,7 +289,9 @@ impl Psd {
                     if r < 1.0 {
                         1
                     } else {
-                        2 * r as u32
+                        // Saturating: a diameter past u32::MAX voxels is refused later
+                        // against the box, never wrapped here.
+                        2 * (r.min((u32::MAX / 2) as f64) as u32)
                     }
                 }
             };
@@ -404,6 +406,28 @@ mod tests {
     fn erf_is_accurate() {
         assert!((erf(0.5) - 0.520_499_877_813_046_5).abs() < 2e-7);
         assert!((erf(-1.0) + 0.842_700_792_949_714_9).abs() < 2e-7);
+    }
+
+    /// Fuzz finding: a diameter past 2^32 voxels made `2 * r as u32` overflow; classes
+    /// are capped at 10^7 voxels (a grain that size fits no box: the plan refuses it).
+    #[test]
+    fn huge_diameters_are_capped() {
+        let p = Psd::new(vec![(1.8e19, 0.5), (3.0, 0.5)]).unwrap();
+        let c = p.classes(Digitisation::Paper, 0.5);
+        assert_eq!(c[0].0, 10_000_000);
+        assert_eq!(p.classes(Digitisation::Genmic, 1.0)[0].0, 10_000_000);
+    }
+
+    /// Fractions whose sum would be infinite are read by their proportions, not
+    /// normalised to zeros.
+    #[test]
+    fn fractions_summing_to_infinity_keep_their_proportions() {
+        let p = Psd::new(vec![(1.0, 1e308), (2.0, 1e308), (3.0, 2e307)]).unwrap();
+        let f: Vec<f64> = p.points.iter().map(|q| q.1).collect();
+        assert!(
+            (f[0] - 1.0 / 2.2).abs() < 1e-12 && (f[2] - 0.2 / 2.2).abs() < 1e-12,
+            "{f:?}"
+        );
     }
 
     #[test]

@@ -427,6 +427,9 @@ impl PackOptions {
             if d > base && (mono || d > 4 * base + 64) {
                 return Err(too_wide(d));
             }
+            if mono {
+                crate::lattice::check_grain_diameter(d as u32, self.resolution_um)?;
+            }
         }
         if self.count == Some(0) {
             return Err(bad("count", 0, "must be at least 1"));
