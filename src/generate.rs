@@ -166,6 +166,7 @@ pub fn plan(job: &Job, lib: &GrainLibrary) -> Result<Vec<PhasePlan>> {
                 if d as u64 > min_dim + 2 {
                     return Err(rsa::too_large(&job.lattice, p.phase, d));
                 }
+                crate::lattice::check_grain_diameter(d, job.lattice.resolution_um)?;
                 if let Some(size) = job.digitisation.size_for_diameter(d) {
                     rsa::check_fits(&job.lattice, lib.extent(job.digitisation, size), p.phase, d)?;
                 }

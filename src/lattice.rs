@@ -11,6 +11,30 @@ use serde::{Deserialize, Serialize};
 /// limits are listed in `formats/limits.md`.
 pub const MAX_VOXELS: usize = 1 << 31;
 
+/// The largest grain diameter accepted, in voxels: a grain's shape tables grow as the
+/// cube of its diameter (about 0.8 GB at this size), so larger ones are refused before
+/// they are built.
+pub const MAX_GRAIN_DIAMETER: u32 = 500;
+
+/// Refuse a grain of `diameter` voxels above [`MAX_GRAIN_DIAMETER`].
+///
+/// ```
+/// assert!(cempack::lattice::check_grain_diameter(74, 1.0).is_ok());
+/// assert!(cempack::lattice::check_grain_diameter(2000, 1.0).unwrap_err().to_string().contains("500"));
+/// ```
+pub fn check_grain_diameter(diameter: u32, resolution_um: f64) -> Result<()> {
+    if diameter > MAX_GRAIN_DIAMETER {
+        return Err(Error::invalid(
+            "size",
+            format!(
+                "a grain of diameter {diameter} voxels ({} um) is above the {MAX_GRAIN_DIAMETER} voxels a grain may have; use a coarser --resolution-um or smaller grains",
+                diameter as f64 * resolution_um
+            ),
+        ));
+    }
+    Ok(())
+}
+
 /// The finest resolution accepted, in micrometres per voxel (10 nm).
 pub const MIN_RESOLUTION_UM: f64 = 0.01;
 
@@ -27,6 +51,7 @@ pub const MAX_RESOLUTION_UM: f64 = 1000.0;
 /// let e = checked_voxels([4294967296, 4294967296, 1], "--size").unwrap_err();
 /// assert!(e.to_string().contains("at most 2147483648"));
 /// assert!(checked_voxels([10, 0, 10], "--size").is_err());
+/// assert!(checked_voxels([usize::MAX; 3], "--size").is_err());
 /// ```
 pub fn checked_voxels(dims: [usize; 3], what: &str) -> Result<usize> {
     if dims.contains(&0) {
@@ -43,7 +68,13 @@ pub fn checked_voxels(dims: [usize; 3], what: &str) -> Result<usize> {
         .and_then(|n| n.checked_mul(dims[2]))
         .filter(|&n| n <= MAX_VOXELS);
     n.ok_or_else(|| {
-        let exact = dims.iter().map(|&d| d as u128).product::<u128>();
+        let exact = dims
+            .iter()
+            .try_fold(1u128, |n, &d| n.checked_mul(d as u128))
+            .map_or_else(
+                || format!("{:.3e}", dims.iter().map(|&d| d as f64).product::<f64>()),
+                |n| n.to_string(),
+            );
         Error::invalid(
             what,
             format!(

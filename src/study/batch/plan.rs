@@ -7,9 +7,6 @@ use crate::pipeline::{self, GenerateOptions, PackOptions};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-/// The most jobs one plan may make (formats/limits.md).
-pub const MAX_JOBS: usize = 100_000;
-
 /// Which command the jobs of a plan run.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum JobCommand {
@@ -58,6 +55,10 @@ pub(super) const RESERVED: &[&str] = &[
     "seed",
     "max-memory",
 ];
+
+/// The most jobs a plan may make (points x replicates), counted before they are made
+/// (formats/limits.md, formats/batch-plan.md).
+pub(super) const MAX_JOBS: usize = 10_000;
 
 /// A point of a plan: the options as written (for names and records) and as typed values.
 pub(super) type Point = (BTreeMap<String, Vec<String>>, toml::Table);
@@ -137,11 +138,13 @@ pub(super) fn slug(s: &str) -> String {
         Some(rest) if rest.starts_with(|c: char| c.is_ascii_digit()) => format!("m{rest}"),
         _ => t.trim_matches('-').to_string(),
     };
-    // A path keeps only its file name.
+    // A path keeps only its file name: the last part between `/` or `\\` (each a
+    // separator on every system, so that the name holds neither and this recursion is
+    // one deep; `Path::file_name` on Unix kept a `\\`, and the recursion had no end).
     let base = if s.contains(['/', '\\']) {
-        Path::new(s)
-            .file_name()
-            .map(|f| slug(&f.to_string_lossy()))
+        s.split(['/', '\\'])
+            .rfind(|c| !c.is_empty() && *c != "." && *c != "..")
+            .map(slug)
             .unwrap_or(t)
     } else {
         t
@@ -366,7 +369,8 @@ pub(super) fn read_plan(path: &Path) -> Result<Plan> {
     let section = command.name();
     let locate =
         |key: &str| line_of(&text, Some("sweep"), key).max(line_of(&text, Some(section), key));
-    for job in &jobs {
+    // (The replicates of a point share its options: the first one is checked.)
+    for job in jobs.iter().filter(|j| j.replicate == 1) {
         let checked = match command {
             JobCommand::Pack => pack_options(&dir, job).and_then(|o| o.validate()),
             JobCommand::Generate => generate_options(&dir, job).and_then(|o| {
@@ -527,4 +531,18 @@ pub(super) fn read_jobs_csv(path: &Path, known: &[String]) -> Result<(Vec<Point>
         bail!("{}: the jobs file has no rows", path.display());
     }
     Ok((rows, at))
+}
+
+#[cfg(test)]
+mod tests {
+    /// Fuzz finding: a value with a `\` (a Windows path) recursed without end (a stack
+    /// overflow) on Unix, where `\` is no separator of `Path`.
+    #[test]
+    fn slug_of_a_path_is_its_file_name() {
+        assert_eq!(super::slug("C:\\data\\lab.psd"), "lab.psd");
+        assert_eq!(super::slug("a\\b"), "b");
+        assert_eq!(super::slug("dir/cement 140.psd"), "cement-140.psd");
+        assert_eq!(super::slug("dir/"), "dir");
+        assert_eq!(super::slug("-0.5"), "m0.5");
+    }
 }
