@@ -367,9 +367,12 @@ fn pack_killed_and_started_again_goes_on_from_its_checkpoint() {
     assert!(whole.get("resumed_from_iteration").is_none());
     assert_eq!(json["iterations"], whole["iterations"]);
     assert_eq!(json["moves"], whole["moves"]);
-    // A file that is no checkpoint is refused, naming it.
+    // A file that is no checkpoint is refused, naming it (--force: the finished run's
+    // outputs are in the folder).
     std::fs::copy(dir.join("pieces").join("bed.json"), &ck).unwrap();
-    let o = cempack(&pieces.iter().map(String::as_str).collect::<Vec<_>>());
+    let mut again = pieces.clone();
+    again.push("--force".into());
+    let o = cempack(&again.iter().map(String::as_str).collect::<Vec<_>>());
     assert!(!o.status.success());
     let e = stderr(&o);
     assert!(
