@@ -411,3 +411,15 @@ fn a_full_disk_leaves_the_old_set_whole() {
     assert_eq!(set_of(&out).2, Some(2));
     assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
 }
+
+#[test]
+fn an_export_into_a_folder_that_does_not_exist_yet_is_written() {
+    let root = scratch("robust-new-folder");
+    let out = root.join("new/deeper");
+    let mut args = job(&out, 1);
+    args.extend(["--export".into(), "npy".into()]);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert!(out.join("microstructure.npy").exists());
+    assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
+}
