@@ -91,15 +91,7 @@ impl Correlation {
     }
 }
 
-fn number(n: usize, field: &str, s: &str) -> Result<f64> {
-    let v: f64 = s
-        .parse()
-        .map_err(|_| Error::parse(n, field, format!("`{s}` is not a number")))?;
-    if !v.is_finite() {
-        return Err(Error::parse(n, field, format!("`{s}` is not finite")));
-    }
-    Ok(v)
-}
+use super::text::finite_number as number;
 
 /// Read a correlation file from any reader. Blank lines are skipped; errors give the
 /// 1-based line and the field (`resolution`, `count`, `r`, `S(r)`).

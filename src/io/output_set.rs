@@ -392,11 +392,6 @@ pub fn check_target(out: &Path, inputs: &[&Path], force: bool, flag: &str) -> Re
             ));
         }
     }
-    if out.exists() && !force {
-        return Err(Error::invalid(
-            flag,
-            format!("{} exists; pass --force to replace it", out.display()),
-        ));
-    }
-    Ok(())
+    // Existence, --force and a writable folder: the exporters' one check.
+    crate::export::check_writable(out, force)
 }

@@ -85,3 +85,22 @@ pub fn check_text(bytes: &[u8], ascii: bool) -> Result<()> {
     }
     Ok(())
 }
+
+/// A finite number in field `field` of line `line`: errors say whether `s` is no number
+/// or not finite (the text readers' one rule).
+///
+/// ```
+/// use cempack::io::text::finite_number;
+/// assert_eq!(finite_number(3, "r", "1.5").unwrap(), 1.5);
+/// assert!(finite_number(3, "r", "inf").unwrap_err().to_string().contains("`inf` is not finite"));
+/// assert!(finite_number(3, "r", "x").unwrap_err().to_string().contains("`x` is not a number"));
+/// ```
+pub fn finite_number(line: usize, field: &str, s: &str) -> Result<f64> {
+    let v: f64 = s
+        .parse()
+        .map_err(|_| Error::parse(line, field, format!("`{s}` is not a number")))?;
+    if !v.is_finite() {
+        return Err(Error::parse(line, field, format!("`{s}` is not finite")));
+    }
+    Ok(v)
+}

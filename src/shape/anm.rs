@@ -90,14 +90,7 @@ pub fn read<R: BufRead>(r: R) -> Result<Vec<[f64; 2]>> {
         want("m", f[1], m)?;
         let mut v = [0.0; 2];
         for (j, field) in ["Re", "Im"].iter().enumerate() {
-            let s = f[2 + j];
-            let x: f64 = s
-                .parse()
-                .map_err(|_| Error::parse(line, *field, format!("`{s}` is not a number")))?;
-            if !x.is_finite() {
-                return Err(Error::parse(line, *field, format!("`{s}` is not finite")));
-            }
-            v[j] = x;
+            v[j] = crate::io::text::finite_number(line, field, f[2 + j])?;
         }
         out.push(v);
     }

@@ -120,14 +120,7 @@ pub fn read<R: BufRead>(r: R) -> Result<Vec<GeomRow>> {
         }
         let mut values = [0.0; 18];
         for (i, col) in COLUMNS.iter().enumerate() {
-            let s = f[i + 1];
-            let v: f64 = s
-                .parse()
-                .map_err(|_| Error::parse(line, *col, format!("`{s}` is not a number")))?;
-            if !v.is_finite() {
-                return Err(Error::parse(line, *col, format!("`{s}` is not finite")));
-            }
-            values[i] = v;
+            values[i] = crate::io::text::finite_number(line, col, f[i + 1])?;
         }
         let nnn = values[11];
         if nnn.fract() != 0.0 || !(0.0..=super::anm::MAX_DEGREE as f64).contains(&nnn) {
