@@ -23,7 +23,7 @@
 
 use crate::error::{Error, Result};
 use std::fs::{File, OpenOptions};
-use std::io::{Read, Seek, Write};
+use std::io::{Seek, Write};
 use std::path::{Path, PathBuf};
 
 /// The lock file of an output folder.
@@ -47,7 +47,7 @@ pub struct OutputSet {
 /// lock taken on a file that has meanwhile been unlinked is dropped and taken again.
 fn take_lock(dir: &Path, lock_path: &Path) -> Result<File> {
     for _ in 0..20 {
-        let mut lock = OpenOptions::new()
+        let lock = OpenOptions::new()
             .read(true)
             .write(true)
             .create(true)
@@ -61,20 +61,26 @@ fn take_lock(dir: &Path, lock_path: &Path) -> Result<File> {
                 }
             }
             Err(std::fs::TryLockError::WouldBlock) => {
-                let mut holder = String::new();
-                let _ = lock.read_to_string(&mut holder);
-                let holder = holder.trim();
+                // The holder writes `pid N` just after taking the lock: a read in between
+                // finds it partly written, so read again once before saying "unknown".
+                let holder = (0..2)
+                    .find_map(|k| {
+                        if k > 0 {
+                            std::thread::sleep(std::time::Duration::from_millis(50));
+                        }
+                        let text = std::fs::read_to_string(lock_path).ok()?;
+                        let pid = text.trim().strip_prefix("pid ")?.parse::<u32>().ok()?;
+                        Some(format!("pid {pid}"))
+                    })
+                    .unwrap_or_else(|| "pid unknown".into());
+                let holder = holder.as_str();
                 return Err(Error::invalid(
                     "--out",
                     format!(
                         "{} is in use by another cempack run ({}); wait for it to finish or \
                          choose another --out",
                         dir.display(),
-                        if holder.is_empty() {
-                            "pid unknown"
-                        } else {
-                            holder
-                        }
+                        holder
                     ),
                 ));
             }
@@ -392,6 +398,11 @@ pub fn check_target(out: &Path, inputs: &[&Path], force: bool, flag: &str) -> Re
             ));
         }
     }
-    // Existence, --force and a writable folder: the exporters' one check.
-    crate::export::check_writable(out, force)
+    if out.exists() && !force {
+        return Err(Error::invalid(
+            flag,
+            format!("{} exists; pass --force to replace it", out.display()),
+        ));
+    }
+    Ok(())
 }
