@@ -67,22 +67,35 @@ pub enum Error {
 }
 
 /// A token for an error message: cut to 40 characters with its length said, so that a
-/// 200 MB token is not echoed whole.
+/// 200 MB token is not echoed whole. A file path (a token with a `/` or `\\`, up to
+/// [`MAX_PATH_TOKEN`] characters) is kept whole: the user needs to see which file is
+/// meant, and checkouts often sit deep in long folders.
 ///
 /// ```
 /// use cempack::error::short_token;
 /// assert_eq!(short_token("0.4"), "0.4");
 /// let long = "9".repeat(1000);
 /// assert!(short_token(&long).starts_with("9999") && short_token(&long).ends_with("(1000 characters)"));
+/// let path = format!("/check/{}/a.mhd", "deep/".repeat(20));
+/// assert_eq!(short_token(&path), path);
+/// let huge = "a/".repeat(5000);
+/// assert!(short_token(&huge).ends_with("(10000 characters)"));
 /// ```
 pub fn short_token(s: &str) -> String {
     const KEEP: usize = 40;
     let n = s.chars().count();
-    if n <= KEEP {
+    if n <= KEEP || is_path_token(s, n) {
         return s.to_string();
     }
     let head: String = s.chars().take(KEEP).collect();
     format!("{head}... ({n} characters)")
+}
+
+/// Longest token that [`short_token`] keeps whole as a path (Linux's `PATH_MAX`).
+pub const MAX_PATH_TOKEN: usize = 4096;
+
+fn is_path_token(s: &str, chars: usize) -> bool {
+    chars <= MAX_PATH_TOKEN && s.contains(['/', '\\'])
 }
 
 /// A message with every span quoted in backticks (and every single-quoted span without

@@ -423,3 +423,22 @@ fn an_export_into_a_folder_that_does_not_exist_yet_is_written() {
     assert!(out.join("microstructure.npy").exists());
     assert!(leftovers(&out).is_empty(), "{:?}", leftovers(&out));
 }
+
+#[test]
+fn a_long_path_is_named_whole_in_errors() {
+    // a checkout deep in long folders (CI's is) must not have its paths cut
+    let root = scratch("robust-long-path");
+    let deep = root.join("a-folder-with-a-long-name/and-another-long-one/and-one-more");
+    std::fs::create_dir_all(&deep).unwrap();
+    let missing = deep.join("missing-phase-image.img");
+    let p = missing.display().to_string();
+    assert!(p.chars().count() > 80, "{p}");
+    let o = cempack(&["analyze", &p]);
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains(&p), "{}", stderr(&o));
+    // an existing output named in a refusal
+    let img = deep.join("x.img");
+    std::fs::write(&img, "x").unwrap();
+    let e = cempack::export::check_writable(&img, false).unwrap_err().to_string();
+    assert!(e.contains(&img.display().to_string()), "{e}");
+}
