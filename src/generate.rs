@@ -57,6 +57,9 @@ pub struct Job {
     /// Fold every PSD's volume above this diameter (um) into that diameter.
     #[serde(default)]
     pub max_diameter_um: Option<f64>,
+    /// Real grain shapes (None: spheres). Not serialised: the config records `shape`.
+    #[serde(skip)]
+    pub shapes: Option<crate::shape::GrainShapes>,
 }
 
 /// The plan of one phase.
@@ -110,6 +113,7 @@ pub fn example_job(dims: [usize; 3], wc: f64) -> Job {
                 .floor()
                 .max(1.0),
         ),
+        shapes: None,
     }
 }
 
@@ -265,11 +269,17 @@ pub fn place(job: &Job, plan: Vec<PhasePlan>, progress: &dyn Progress) -> Result
         }
     }
     let mut rng = crate::rng::stream(job.seed, "rsa");
-    let placement = rsa::place(
-        job.lattice,
+    let mut cache = crate::shape::BodyCache::new(job.lattice.resolution_um, job.seed);
+    let shaped = job.shapes.as_ref().map(|g| rsa::ShapedGrains {
+        set: &g.set,
+        cache: &mut cache,
+    });
+    let placement = rsa::place_onto_shaped(
+        rsa::Placement::empty(job.lattice),
         job.digitisation,
         &requests,
         &job.rsa,
+        shaped,
         solid,
         &mut rng,
         progress,
@@ -325,6 +335,7 @@ pub fn summarize_as(
     let img = &g.placement.phases;
     let counts = img.counts();
     let n = img.voxels.len() as f64;
+    let faces = crate::analysis::surface::phase_faces(img);
     let phases = counts
         .iter()
         .enumerate()
@@ -339,8 +350,62 @@ pub fn summarize_as(
                 .iter()
                 .find(|p| p.phase as usize == id)
                 .map(|p| p.target_voxels),
+            specific_surface: (id != 0 && c > 0).then(|| faces[id] as f64 / c as f64),
         })
         .collect();
+    let solid_voxels: u64 = counts[1..].iter().sum();
+    let specific_surface = if solid_voxels > 0 {
+        faces[1..].iter().sum::<u64>() as f64 / solid_voxels as f64
+    } else {
+        0.0
+    };
+    let grain_shapes = g.job.shapes.as_ref().map(|gs| {
+        let mut used: Vec<u32> = g.placement.grain_shapes.iter().map(|r| r.shape).collect();
+        used.sort_unstable();
+        used.dedup();
+        let min = crate::summary::SHAPE_STATS_MIN_VOXELS;
+        let stats = crate::analysis::grains::grain_stats(&g.placement.particles_image, min);
+        let shape_of: std::collections::HashMap<u32, u32> = g
+            .placement
+            .grain_shapes
+            .iter()
+            .map(|r| (r.id, r.shape))
+            .collect();
+        let stats: Vec<_> = stats
+            .into_iter()
+            .filter(|s| shape_of.contains_key(&s.id))
+            .collect();
+        let rows: Option<Vec<_>> = stats
+            .iter()
+            .map(|s| gs.set.shapes[shape_of[&s.id] as usize].geom.as_ref())
+            .collect();
+        let table = rows.filter(|r| !r.is_empty()).map(|rows| {
+            let n = rows.len() as f64;
+            let col = |c: &str| {
+                rows.iter()
+                    .map(|r| r.get(c).unwrap_or(f64::NAN))
+                    .sum::<f64>()
+                    / n
+            };
+            crate::analysis::grains::GrainMeans {
+                grains: rows.len(),
+                volume_um3: stats.iter().map(|s| s.volume_um3).sum::<f64>() / n,
+                nsurface: col("nsurfarea"),
+                nlength: col("nlength"),
+                nwidth: col("nwidth"),
+            }
+        });
+        crate::summary::ShapeReport {
+            shape: gs.label.clone(),
+            set: gs.set.name.clone(),
+            shapes_in_set: gs.set.len(),
+            shapes_used: used.len(),
+            orientations: crate::shape::ORIENTATIONS,
+            grains: g.placement.grain_shapes.len(),
+            placed: crate::analysis::grains::means(&stats),
+            table,
+        }
+    });
     let psd = g
         .plan
         .iter()
@@ -471,6 +536,8 @@ pub fn summarize_as(
             crate::mix::cemhyd3d_specific_gravity,
         ),
         phases,
+        specific_surface,
+        grain_shapes,
         cement,
         particles: g.placement.particles.len(),
         max_particle_id: max_id,

@@ -208,6 +208,24 @@ impl ZRuns {
         }
     }
 
+    /// The runs of any voxel body (a real-shape grain), its reference voxel the body's
+    /// centre voxel.
+    ///
+    /// ```
+    /// use cempack::shape::body::Body;
+    /// let z = cempack::grain::ZRuns::from_body(&Body::from_offsets(vec![[0, 0, 0], [0, 0, 1], [2, 0, 0]]));
+    /// assert_eq!((z.volume, z.extent(), z.centre), (3, 3, [0.0; 3]));
+    /// ```
+    pub fn from_body(body: &crate::shape::Body) -> Self {
+        ZRuns {
+            runs: body.runs.clone(),
+            volume: body.volume,
+            lo: body.lo,
+            hi: body.hi,
+            centre: [0.0; 3],
+        }
+    }
+
     /// Largest extent along any axis in voxels.
     ///
     /// ```

@@ -16,8 +16,11 @@ use crate::particle::Particle;
 use crate::phase::{self, PhaseId};
 use crate::progress::Progress;
 use crate::rng::Rng;
+use crate::shape::{BodyCache, ShapeSet, ORIENTATIONS};
 use rand::Rng as _;
 use serde::{Deserialize, Serialize};
+use std::collections::HashMap;
+use std::sync::Arc;
 
 /// RSA settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -80,6 +83,48 @@ pub struct Placement {
     pub particles: Vec<Particle>,
     /// Classes not fully placed (empty unless shortfalls are allowed).
     pub shortfalls: Vec<Shortfall>,
+    /// The measured shape and orientation of every real-shape grain (empty for spheres).
+    pub grain_shapes: Vec<GrainShapeRecord>,
+}
+
+impl Placement {
+    /// An all-pore box with no particles, to place into.
+    ///
+    /// ```
+    /// let p = cempack::rsa::Placement::empty(cempack::Lattice::periodic([4, 4, 4], 1.0));
+    /// assert!(p.particles.is_empty() && p.phases.voxels.iter().all(|&v| v == 0));
+    /// ```
+    pub fn empty(lattice: Lattice) -> Placement {
+        let n = lattice.len();
+        Placement {
+            phases: PhaseImage {
+                lattice,
+                voxels: vec![0u8; n],
+            },
+            particles_image: ParticleImage {
+                lattice,
+                ids: vec![0u32; n],
+            },
+            particles: Vec::new(),
+            shortfalls: Vec::new(),
+            grain_shapes: Vec::new(),
+        }
+    }
+}
+
+/// A real-shape body as RSA stamps it, and dilated by the dispersion distance as RSA
+/// checks it (None when the dispersion is 0: the body itself).
+type StampAndCheck = (ZRuns, Option<ZRuns>);
+
+/// Which shape of the run's set, in which orientation, a placed grain has.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct GrainShapeRecord {
+    /// Particle id.
+    pub id: u32,
+    /// Index of the shape in the set (its geometry table's row order).
+    pub shape: u32,
+    /// Orientation index ([`crate::shape::BodyCache::rotation`]).
+    pub orientation: u32,
 }
 
 /// Visit the contiguous z-slices (as index ranges of the z-fastest image) that a
@@ -191,20 +236,8 @@ pub fn place(
     rng: &mut Rng,
     progress: &dyn Progress,
 ) -> Result<Placement> {
-    let n = lattice.len();
     place_onto(
-        Placement {
-            phases: PhaseImage {
-                lattice,
-                voxels: vec![0u8; n],
-            },
-            particles_image: ParticleImage {
-                lattice,
-                ids: vec![0u32; n],
-            },
-            particles: Vec::new(),
-            shortfalls: Vec::new(),
-        },
+        Placement::empty(lattice),
         rule,
         requests,
         params,
@@ -239,6 +272,58 @@ pub fn place_onto(
     rng: &mut Rng,
     progress: &dyn Progress,
 ) -> Result<Placement> {
+    place_onto_shaped(
+        start,
+        rule,
+        requests,
+        params,
+        None,
+        target_solid,
+        rng,
+        progress,
+    )
+}
+
+/// Real-shape grains for RSA: a shape set and the cache of its bodies (resolution and
+/// orientation seed).
+#[derive(Debug)]
+pub struct ShapedGrains<'a> {
+    /// The set each grain draws its shape from.
+    pub set: &'a ShapeSet,
+    /// Bodies built so far.
+    pub cache: &'a mut BodyCache,
+}
+
+/// [`place_onto`] with real shapes: when `shapes` is given, every grain larger than one
+/// voxel draws a shape of the set (uniformly) and one of [`ORIENTATIONS`] orientations,
+/// then takes the body of that shape with exactly its class's voxel count
+/// ([`crate::shape::Shape::body_of_voxels`]), so every class keeps its planned voxels.
+/// A drawn body longer than the box's smallest edge is drawn again (at most 1000 times).
+/// Its reference voxel is the body's centre voxel; the particle's `centre` is that
+/// voxel. Without `shapes` this is exactly [`place_onto`] (the same random stream).
+///
+/// ```
+/// use cempack::{Lattice, grain::Digitisation, rsa::*, shape::BodyCache};
+/// let set = cempack::shape::builtin("cement140").unwrap();
+/// let mut cache = BodyCache::new(1.0, 3);
+/// let req = [ClassRequest { phase: 1, diameter: 7, count: 20 }];
+/// let start = place(Lattice::periodic([30, 30, 30], 1.0), Digitisation::Genmic, &[], &RsaParams::default(), 0.0, &mut cempack::rng::seeded(1), &cempack::progress::Silent).unwrap();
+/// let p = place_onto_shaped(start, Digitisation::Genmic, &req, &RsaParams::default(),
+///     Some(ShapedGrains { set: &set, cache: &mut cache }), 0.0, &mut cempack::rng::seeded(1), &cempack::progress::Silent).unwrap();
+/// assert_eq!(p.phases.voxels.iter().filter(|&&v| v == 1).count(), 20 * 179);
+/// assert_eq!(p.grain_shapes.len(), 20);
+/// ```
+#[allow(clippy::too_many_arguments)]
+pub fn place_onto_shaped(
+    start: Placement,
+    rule: Digitisation,
+    requests: &[ClassRequest],
+    params: &RsaParams,
+    mut shapes: Option<ShapedGrains<'_>>,
+    target_solid: f64,
+    rng: &mut Rng,
+    progress: &dyn Progress,
+) -> Result<Placement> {
     if params.dispersion > 2 {
         return Err(Error::invalid(
             "dispersion",
@@ -251,6 +336,7 @@ pub fn place_onto(
     let mut vox = start.phases.voxels;
     let mut particles = start.particles;
     let mut shortfalls = start.shortfalls;
+    let mut grain_shapes = start.grain_shapes;
     let mut next_id = ids.iter().copied().max().unwrap_or(0).max(1) + 1;
     let mut solid: u64 = ids.iter().filter(|&&v| v != 0).count() as u64;
     let mut order: Vec<&ClassRequest> = requests.iter().filter(|r| r.count > 0).collect();
@@ -275,7 +361,42 @@ pub fn place_onto(
             )
         };
         let voxels_each = shape.volume as u32;
+        // Real shapes: (stamp, check) bodies per (shape, orientation), for this class.
+        let mut bodies: HashMap<(u32, u32), Arc<StampAndCheck>> = HashMap::new();
+        let min_dim = *lattice.dims.iter().min().unwrap_or(&0) as u32;
         for k in 0..req.count {
+            let drawn = match shapes.as_mut() {
+                None => None,
+                Some(sg) => {
+                    let mut got = None;
+                    for _ in 0..1000 {
+                        let si = rng.random_range(0..sg.set.len()) as u32;
+                        let oi = rng.random_range(0..ORIENTATIONS);
+                        let pair = bodies
+                            .entry((si, oi))
+                            .or_insert_with(|| {
+                                let b = sg.cache.get(sg.set, si as usize, voxels_each as u64, oi);
+                                let stamp = ZRuns::from_body(&b);
+                                let check = (params.dispersion > 0)
+                                    .then(|| ZRuns::from_body(&b.dilated(params.dispersion)));
+                                Arc::new((stamp, check))
+                            })
+                            .clone();
+                        if pair.1.as_ref().unwrap_or(&pair.0).extent() <= min_dim {
+                            got = Some((si, oi, pair));
+                            break;
+                        }
+                    }
+                    match got {
+                        Some(g) => Some(g),
+                        None => return Err(too_large(&lattice, req.phase, req.diameter)),
+                    }
+                }
+            };
+            let (stamp, test) = match &drawn {
+                Some((_, _, pair)) => (&pair.0, pair.1.as_ref().unwrap_or(&pair.0)),
+                None => (&shape, &check),
+            };
             let mut tries = 0u64;
             let mut placed = None;
             while tries < params.max_tries {
@@ -285,19 +406,26 @@ pub fn place_onto(
                     rng.random_range(0..lattice.dims[1]),
                     rng.random_range(0..lattice.dims[2]),
                 ];
-                if fits(&ids, &lattice, &check, p) {
+                if fits(&ids, &lattice, test, p) {
                     placed = Some(p);
                     break;
                 }
             }
             match placed {
                 Some(p) => {
-                    for_each_slice(&lattice, &shape, p, |r| {
+                    for_each_slice(&lattice, stamp, p, |r| {
                         ids[r.clone()].fill(next_id);
                         vox[r].fill(req.phase);
                         true
                     });
-                    let c = shape.centre;
+                    if let Some((si, oi, _)) = &drawn {
+                        grain_shapes.push(GrainShapeRecord {
+                            id: next_id,
+                            shape: *si,
+                            orientation: *oi,
+                        });
+                    }
+                    let c = stamp.centre;
                     particles.push(Particle {
                         id: next_id,
                         phase: req.phase,
@@ -425,5 +553,6 @@ pub fn place_onto(
         particles_image: ParticleImage { lattice, ids },
         particles,
         shortfalls,
+        grain_shapes,
     })
 }

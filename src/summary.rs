@@ -21,7 +21,39 @@ pub struct PhaseCount {
     /// Voxels the plan asked for (absent for pore).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub target_voxels: Option<u64>,
+    /// Specific surface: faces this phase shares with pore per voxel of the phase
+    /// (absent for pore; [`crate::analysis::surface`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub specific_surface: Option<f64>,
 }
+
+/// The real grain shapes of a run (`--shape`).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ShapeReport {
+    /// What `--shape` named: a built-in set or a folder.
+    pub shape: String,
+    /// The set's name.
+    pub set: String,
+    /// Shapes in the set.
+    pub shapes_in_set: usize,
+    /// Distinct shapes among the placed grains.
+    pub shapes_used: usize,
+    /// Orientations each shape is drawn in ([`crate::shape::ORIENTATIONS`]).
+    pub orientations: u32,
+    /// Grains with a real shape (every grain larger than one voxel).
+    pub grains: usize,
+    /// Shape statistics of the placed grains of at least [`SHAPE_STATS_MIN_VOXELS`]
+    /// voxels, measured on the particle image ([`crate::analysis::grains`]).
+    pub placed: crate::analysis::grains::GrainMeans,
+    /// The same grains' values in the set's geometry table (`nsurfarea`, `nlength`,
+    /// `nwidth`; the volume is the placed one), when the set has one.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub table: Option<crate::analysis::grains::GrainMeans>,
+}
+
+/// Smallest grain (voxels) in the summary's shape statistics: at 1 um/voxel a grain of
+/// about 12 um, coarse enough for its voxel shape to follow the measured one.
+pub const SHAPE_STATS_MIN_VOXELS: u64 = 1000;
 
 /// One phase of the cement (a clinker phase or a calcium sulfate) in the written image.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -117,6 +149,12 @@ pub struct Summary {
     pub wc_ratio_cemhyd3d: f64,
     /// Voxels per phase, counted from the image.
     pub phases: Vec<PhaseCount>,
+    /// Specific surface of all solids: solid-pore faces per solid voxel.
+    #[serde(default)]
+    pub specific_surface: f64,
+    /// The grain shapes, with `--shape` (absent for spheres).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub grain_shapes: Option<ShapeReport>,
     /// The cement: its clinker phases and calcium sulfates, where they came from, and
     /// their mass and volume fractions of the cement.
     #[serde(default)]

@@ -52,6 +52,9 @@ pub struct ReportOptions {
     pub r_max: usize,
     /// Surface-area fraction of each solid phase.
     pub surface: bool,
+    /// Shape statistics of the grains of at least `min_voxels` voxels, from the particle
+    /// image ([`crate::analysis::grains`]).
+    pub grains: bool,
 }
 
 impl Default for ReportOptions {
@@ -72,6 +75,7 @@ impl Default for ReportOptions {
             two_point: None,
             r_max: 30,
             surface: false,
+            grains: false,
         }
     }
 }
@@ -122,6 +126,8 @@ pub struct SurfaceRow {
     pub name: String,
     /// Its share of the voxel faces shared with pore.
     pub surface_fraction: f64,
+    /// Its specific surface: faces shared with pore per voxel of the phase.
+    pub specific_surface: f64,
 }
 
 /// What an image holds (`cempack analyze`, and its `--json` form).
@@ -173,6 +179,22 @@ pub struct Report {
     /// Surface-area fractions of the solid phases.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub surface_fractions: Option<Vec<SurfaceRow>>,
+    /// Shape statistics of the grains.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub grains: Option<GrainsReport>,
+}
+
+/// Shape statistics of the grains (`--grains`): their means, and every grain for
+/// `grains.csv`.
+#[derive(Debug, Clone, Serialize)]
+pub struct GrainsReport {
+    /// Smallest grain counted (voxels).
+    pub min_voxels: u32,
+    /// Means over the grains counted.
+    pub means: crate::analysis::grains::GrainMeans,
+    /// Every grain counted (written to `grains.csv`, not to the JSON report).
+    #[serde(skip)]
+    pub rows: Vec<crate::analysis::grains::GrainStats>,
 }
 
 /// The size histogram of the particles of `pimg`, and the solid voxels of `img` outside
@@ -306,6 +328,7 @@ impl Report {
             coordination: None,
             two_point: None,
             surface_fractions: None,
+            grains: None,
         };
         let mut pimg_loaded = None;
         if let Some(pp) = &o.pimg {
@@ -340,6 +363,17 @@ impl Report {
         if o.rev {
             let (region, sizes) = rev_region(img.lattice.dims, o)?;
             report.rev = Some(rev::rev(&img, &sizes, region, rev::PAPER_CRITERION));
+        }
+        if o.grains {
+            let p = pimg_loaded
+                .as_ref()
+                .ok_or_else(|| Error::invalid("grains", "needs the particle image (--pimg)"))?;
+            let rows = crate::analysis::grains::grain_stats(p, o.min_voxels as u64);
+            report.grains = Some(GrainsReport {
+                min_voxels: o.min_voxels,
+                means: crate::analysis::grains::means(&rows),
+                rows,
+            });
         }
         if o.coordination {
             let mut p = pimg_loaded.take().ok_or_else(|| {
@@ -376,6 +410,8 @@ impl Report {
                 .map(|p| p.id)
                 .filter(|&id| id != 0)
                 .collect();
+            let faces = crate::analysis::surface::phase_faces(&img);
+            let counts = img.counts();
             report.surface_fractions = Some(
                 crate::analysis::surface::surface_fractions(&img, &solid)
                     .into_iter()
@@ -383,6 +419,8 @@ impl Report {
                         id,
                         name: crate::phase::name(id),
                         surface_fraction: f,
+                        specific_surface: faces[id as usize] as f64
+                            / counts[id as usize].max(1) as f64,
                     })
                     .collect(),
             );
@@ -390,8 +428,8 @@ impl Report {
         Ok(report)
     }
 
-    /// Write `profile.csv`, `rev.csv`, `two-point.csv` and `coordination.csv` (those the
-    /// report holds) into the folder `dir`, which must exist.
+    /// Write `profile.csv`, `rev.csv`, `two-point.csv`, `coordination.csv` and `grains.csv`
+    /// (those the report holds) into the folder `dir`, which must exist.
     pub fn write_csvs(&self, dir: &Path) -> Result<()> {
         use std::io::Write;
         let r = self;
@@ -421,6 +459,31 @@ impl Report {
                 writeln!(w, "r_um,s,normalised")?;
                 for i in 0..t.s.len() {
                     writeln!(w, "{},{},{}", t.r_um[i], t.s[i], t.normalised[i])?;
+                }
+                Ok(())
+            })?;
+        }
+        if let Some(g) = &r.grains {
+            crate::io::atomic::write_file(&dir.join("grains.csv"), |w| {
+                writeln!(
+                    w,
+                    "id,voxels,volume_um3,faces,nfaces,length_um,width_um,thickness_um,nlength,nwidth"
+                )?;
+                for s in &g.rows {
+                    writeln!(
+                        w,
+                        "{},{},{},{},{},{},{},{},{},{}",
+                        s.id,
+                        s.voxels,
+                        s.volume_um3,
+                        s.faces,
+                        s.nfaces,
+                        s.length_um,
+                        s.width_um,
+                        s.thickness_um,
+                        s.nlength(),
+                        s.nwidth()
+                    )?;
                 }
                 Ok(())
             })?;
@@ -547,16 +610,28 @@ impl Report {
             }
         }
         if let Some(rows) = &report.surface_fractions {
-            wln!(s, "  surface-area fractions (faces shared with pore):");
+            wln!(
+                s,
+                "  surface (faces shared with pore): share of all, and per voxel of the phase:"
+            );
             for r in rows {
                 wln!(
                     s,
-                    "    phase {:>2} {:<10} {:.4}",
+                    "    phase {:>2} {:<10} {:.4}  {:.4}",
                     r.id,
                     r.name,
-                    r.surface_fraction
+                    r.surface_fraction,
+                    r.specific_surface
                 );
             }
+        }
+        if let Some(g) = &report.grains {
+            let m = &g.means;
+            wln!(
+                s,
+                "  grain shapes ({} grains of >= {} voxels): mean volume {:.1} um^3, surface over the equal-volume sphere's {:.3}, length/thickness {:.3}, width/thickness {:.3}",
+                m.grains, g.min_voxels, m.volume_um3, m.nsurface, m.nlength, m.nwidth
+            );
         }
         if let Some(c) = &report.coordination {
             wln!(s,

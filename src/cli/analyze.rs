@@ -58,10 +58,18 @@ pub struct AnalyzeArgs {
     /// Largest distance (voxels) of --two-point.
     #[arg(long, default_value_t = 30)]
     pub r_max: usize,
-    /// Surface-area fraction of each solid phase (voxel faces shared with pore).
+    /// Surface of each solid phase (voxel faces shared with pore): its share of all such
+    /// faces, and its specific surface (faces per voxel of the phase).
     #[arg(long)]
     pub surface: bool,
-    /// Also write profile.csv, rev.csv, coordination.csv, two-point.csv into this folder.
+    /// Shape statistics of the grains of at least --min-voxels voxels (needs --pimg):
+    /// volume, surface over the equal-volume sphere's, length, width and thickness along
+    /// the principal axes, as the real-shape geometry tables give them (grains.csv with
+    /// --csv).
+    #[arg(long)]
+    pub grains: bool,
+    /// Also write profile.csv, rev.csv, coordination.csv, two-point.csv, grains.csv into
+    /// this folder.
     #[arg(long, value_name = "DIR")]
     pub csv: Option<PathBuf>,
     /// Print the image size and the estimated memory and time; do nothing else.
@@ -92,6 +100,7 @@ pub fn run(a: AnalyzeArgs) -> anyhow::Result<()> {
             two_point: a.two_point,
             r_max: a.r_max,
             surface: a.surface,
+            grains: a.grains,
         },
     )?;
     if let Some(dir) = &a.csv {

@@ -259,6 +259,7 @@ pub fn run(
         particles_image,
         particles,
         shortfalls: Vec::new(),
+        grain_shapes: Vec::new(),
     };
     let fines = fines_requests(plan, m.min_diameter, 1.0);
     let mut rng = crate::rng::stream(job.seed, "pack-fines");

@@ -286,6 +286,7 @@ fn cut(r: &engine::PackResult, phases: &[PhaseId], dims: [usize; 3], z0: usize) 
         particles_image: ParticleImage { lattice, ids },
         particles,
         shortfalls: Vec::new(),
+        grain_shapes: Vec::new(),
     }
 }
 

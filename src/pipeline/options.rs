@@ -191,6 +191,12 @@ pub struct GenerateOptions {
     /// Sphere digitisation: genmic (integer diameters, as VCCTL) or paper (Eq. 1, radii).
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Digitisation::Genmic))]
     pub digitisation: Digitisation,
+    /// Grain shapes: `sphere`, a built-in set of measured cement grains (cement140,
+    /// cement152: spherical-harmonic shapes from X-ray tomography), or a folder holding
+    /// a shape set (formats/shapes.md). Real shapes are placed by RSA, each grain with
+    /// exactly its class's voxels [default: sphere].
+    #[cfg_attr(feature = "cli", arg(long, value_name = "sphere|SET|DIR"))]
+    pub shape: Option<String>,
     /// Placement method: `auto` packs with the engine when a calibration table reaches the
     /// target and places by RSA when the target is looser than the table's loosest bed.
     #[cfg_attr(feature = "cli", arg(long, value_enum, default_value_t = Method::Auto))]
@@ -335,6 +341,7 @@ impl Default for GenerateOptions {
             size: "100".into(),
             resolution_um: 1.0,
             digitisation: Digitisation::Genmic,
+            shape: None,
             method: Method::Auto,
             protocol: Protocol::Cell,
             cof: None,
@@ -533,6 +540,12 @@ impl GenerateOptions {
             return Err(Error::invalid(
                 "no-clinker",
                 "cannot be used with clinker or pfc (--clinker, --pfc)",
+            ));
+        }
+        if self.shape.as_deref().is_some_and(|v| v != "sphere") && self.method == Method::Pack {
+            return Err(Error::invalid(
+                "--shape",
+                "real shapes are placed by RSA (--method rsa or auto); the packing engine takes spheres only in this version",
             ));
         }
         parse_size(&self.size)?;

@@ -153,6 +153,10 @@ pub fn job_of(o: &GenerateOptions, base: Option<&Path>) -> Result<Job> {
         },
         seed: o.seed,
         max_diameter_um: o.max_diameter_um,
+        shapes: match &o.shape {
+            Some(v) => crate::shape::resolve(v, base)?,
+            None => None,
+        },
     })
 }
 
@@ -409,6 +413,11 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     let export_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
     let (mut g, method_reason, packing) = match o.method {
         Method::Rsa => (generate::place(&job, plan, progress)?, None, None),
+        Method::Auto if job.shapes.is_some() => (
+            generate::place(&job, plan, progress)?,
+            Some("real shapes (--shape) are placed by RSA: the packing engine takes spheres only in this version".to_string()),
+            None,
+        ),
         Method::Pack | Method::Auto => pack_or_auto(o, &job, plan, progress)?,
     };
     // The clinker split's transforms and sorts and the exporters' parallel compression

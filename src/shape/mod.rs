@@ -46,6 +46,10 @@ use std::sync::{Arc, OnceLock};
 /// Names of the built-in shape sets.
 pub const BUILTIN: [&str; 2] = ["cement140", "cement152"];
 
+/// Orientations a real-shape grain draws from (each a rotation uniform over SO(3),
+/// [`BodyCache::rotation`]): bounded so that bodies are reused across a paste.
+pub const ORIENTATIONS: u32 = 64;
+
 /// Polar angles of the radius grid (0 to pi inclusive).
 pub const GRID_THETA: usize = 257;
 /// Azimuthal angles of the radius grid (0 to 2 pi exclusive).
@@ -65,10 +69,12 @@ pub struct Shape {
     volume: OnceLock<f64>,
 }
 
-/// r(theta, phi) of a shape precomputed on a (theta, phi) grid, read bilinearly.
+/// r(theta, phi) of a shape precomputed on a (theta, phi) grid, read bilinearly. Values
+/// are held as 16-bit fractions of the largest (a step of 1.5e-5 of it: 256 KB a shape
+/// instead of 1 MB), so that a set of 200 shapes takes about 50 MB.
 #[derive(Debug, Clone)]
 pub struct RadiusGrid {
-    r: Vec<f64>,
+    r: Vec<u16>,
     max: f64,
 }
 
@@ -95,9 +101,10 @@ impl RadiusGrid {
         let j1 = (j + 1) % GRID_PHI;
         let row0 = &self.r[i * GRID_PHI..(i + 1) * GRID_PHI];
         let row1 = &self.r[(i + 1) * GRID_PHI..(i + 2) * GRID_PHI];
-        let a = row0[j] + fp * (row0[j1] - row0[j]);
-        let b = row1[j] + fp * (row1[j1] - row1[j]);
-        a + ft * (b - a)
+        let v = |x: u16| x as f64;
+        let a = v(row0[j]) + fp * (v(row0[j1]) - v(row0[j]));
+        let b = v(row1[j]) + fp * (v(row1[j1]) - v(row1[j]));
+        (a + ft * (b - a)) * (self.max / 65535.0)
     }
 
     /// The largest grid value (um): no interpolated r exceeds it.
@@ -270,15 +277,23 @@ impl Shape {
     pub fn volume(&self) -> f64 {
         *self.volume.get_or_init(|| {
             const K: usize = 128;
+            // sin and cos of m phi_j, once for every ring
+            let trig: Vec<Vec<(f64, f64)>> = (0..K)
+                .map(|j| {
+                    let phi = 2.0 * PI * j as f64 / K as f64;
+                    (0..=self.degree)
+                        .map(|m| (m as f64 * phi).sin_cos())
+                        .collect()
+                })
+                .collect();
             let mut v = 0.0;
             for (x, w) in gauss_legendre(64) {
                 let (a, b) = self.row(x);
                 let mut ring = 0.0;
-                for j in 0..K {
-                    let phi = 2.0 * PI * j as f64 / K as f64;
+                for t in &trig {
                     let mut r = a[0];
                     for m in 1..a.len() {
-                        let (s, c) = (m as f64 * phi).sin_cos();
+                        let (s, c) = t[m];
                         r += a[m] * c + b[m] * s;
                     }
                     ring += r.max(0.0).powi(3) / 3.0;
@@ -316,6 +331,8 @@ impl Shape {
                 r.extend_from_slice(&out);
             }
             let max = r.iter().cloned().fold(0.0, f64::max);
+            let q = if max > 0.0 { 65535.0 / max } else { 0.0 };
+            let r = r.iter().map(|&x| (x.max(0.0) * q).round() as u16).collect();
             Arc::new(RadiusGrid { r, max })
         })
     }
@@ -348,6 +365,44 @@ impl Shape {
             let d2 = q[0] * q[0] + q[1] * q[1] + q[2] * q[2];
             d2 == 0.0 || d2 <= (s * g.radius(q)).powi(2)
         })
+    }
+
+    /// The body of exactly `voxels` voxels in orientation `rotation`: the shape scaled
+    /// until it holds that many voxel centres (the voxels with the smallest
+    /// `|q| / r(q)`, [`Body::of_voxels`]), so that a class's digitised volume is kept
+    /// to the voxel whatever the shape and orientation.
+    ///
+    /// ```
+    /// use cempack::shape::{Rotation, Shape};
+    /// let set = cempack::shape::builtin("cement140").unwrap();
+    /// let r = Rotation::random(&mut cempack::rng::seeded(2));
+    /// let b = set.shapes[7].body_of_voxels(1.0, 1791, &r);
+    /// assert_eq!(b.volume, 1791);
+    /// // about the body micgen's scaling gives for that volume
+    /// let m = set.shapes[7].body(1.0, 1791.0, &r);
+    /// assert!((m.volume as f64 / 1791.0 - 1.0).abs() < 0.05);
+    /// ```
+    pub fn body_of_voxels(&self, resolution: f64, voxels: usize, rotation: &Rotation) -> Body {
+        let h = resolution;
+        let g = self.grid();
+        let rmax = g.max();
+        let s0 = self.scale_for(voxels.max(1) as f64 * h * h * h);
+        let mut reach = (s0 * 1.06 * rmax / h).ceil() as i32 + 2;
+        loop {
+            let max_gauge = reach as f64 * h / rmax;
+            let gauge = |q: [f64; 3]| {
+                let r = g.radius(q);
+                if r > 0.0 {
+                    (q[0] * q[0] + q[1] * q[1] + q[2] * q[2]).sqrt() / r
+                } else {
+                    f64::INFINITY
+                }
+            };
+            if let Some(b) = Body::of_voxels(voxels, reach, h, rotation, max_gauge, gauge) {
+                return b;
+            }
+            reach = reach * 3 / 2 + 1;
+        }
     }
 
     /// As [`Shape::body`] but with r from the exact sum at every voxel (slow: for checks).
@@ -465,6 +520,69 @@ pub fn read_set(dir: &Path) -> Result<ShapeSet> {
     Ok(ShapeSet { name: set, shapes })
 }
 
+/// The grain shapes of a run: spheres, or a shape set named by the user (`--shape`).
+#[derive(Debug, Clone)]
+pub struct GrainShapes {
+    /// What the user gave: a built-in set's name or the folder.
+    pub label: String,
+    /// The set.
+    pub set: Arc<ShapeSet>,
+}
+
+impl PartialEq for GrainShapes {
+    fn eq(&self, other: &Self) -> bool {
+        self.label == other.label && self.set.name == other.set.name
+    }
+}
+
+/// The shapes a `--shape` value names: `sphere` gives `None`; a built-in set's name
+/// ([`BUILTIN`]) or a folder holding a set ([`read_set`]; relative to `base` when
+/// given, as paths in a config file are) gives that set.
+///
+/// ```
+/// use cempack::shape::resolve;
+/// assert!(resolve("sphere", None).unwrap().is_none());
+/// assert_eq!(resolve("cement152", None).unwrap().unwrap().set.len(), 200);
+/// assert_eq!(resolve("fixtures/shapes", None).unwrap().unwrap().set.len(), 3);
+/// let e = resolve("cube", None).unwrap_err().to_string();
+/// assert!(e.contains("--shape") && e.contains("cement140"), "{e}");
+/// ```
+pub fn resolve(value: &str, base: Option<&Path>) -> Result<Option<GrainShapes>> {
+    if value == "sphere" {
+        return Ok(None);
+    }
+    if let Some(set) = builtin(value) {
+        return Ok(Some(GrainShapes {
+            label: value.to_string(),
+            set: Arc::new(set),
+        }));
+    }
+    let path = match base {
+        Some(b) if Path::new(value).is_relative() => b.join(value),
+        _ => Path::new(value).to_path_buf(),
+    };
+    if !path.is_dir() {
+        return Err(Error::invalid(
+            "--shape",
+            format!(
+                "`{value}` is not `sphere`, a built-in shape set ({}) or a folder holding a shape set (formats/shapes.md)",
+                BUILTIN.join(", ")
+            ),
+        ));
+    }
+    let set = read_set(&path)?;
+    if set.is_empty() {
+        return Err(Error::invalid(
+            "--shape",
+            format!("the shape set in `{}` has no shapes", path.display()),
+        ));
+    }
+    Ok(Some(GrainShapes {
+        label: value.to_string(),
+        set: Arc::new(set),
+    }))
+}
+
 /// Bodies already voxelised, keyed by (shape index, target volume in voxels,
 /// orientation index), for one set and resolution. Orientation k is the rotation drawn
 /// from the stream `shape-orientation-k` of the cache's seed ([`BodyCache::rotation`]).
@@ -506,8 +624,8 @@ impl BodyCache {
         ))
     }
 
-    /// The body of shape `shape` of `set` with a target volume of `voxels` voxels in
-    /// orientation `k`: built on the first request, shared afterwards.
+    /// The body of shape `shape` of `set` with exactly `voxels` voxels in orientation
+    /// `k` ([`Shape::body_of_voxels`]): built on the first request, shared afterwards.
     ///
     /// ```
     /// let set = cempack::shape::builtin("cement140").unwrap();
@@ -523,7 +641,7 @@ impl BodyCache {
         }
         let rot = self.rotation(k);
         let h = self.resolution;
-        let b = Arc::new(set.shapes[shape].body(h, voxels as f64 * h * h * h, &rot));
+        let b = Arc::new(set.shapes[shape].body_of_voxels(h, voxels as usize, &rot));
         self.built += 1;
         self.bodies.insert((shape, voxels, k), b.clone());
         b
