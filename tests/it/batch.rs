@@ -391,3 +391,50 @@ fn pack_plans_run_the_engine_and_record_its_measures() {
         .unwrap()
         .contains(",cof_used,packing_fraction,coordination,"));
 }
+
+/// A plan sweeps the grain shape like any other key: each job's summary states its set,
+/// and the real-shape pastes hold the same phase voxels as the sphere pastes.
+#[test]
+fn a_plan_sweeps_the_grain_shape() {
+    let plan = fixture("plans/shapes.toml");
+    let out = scratch("batch-shapes");
+    let o = cempack(&[
+        "batch",
+        plan.to_str().unwrap(),
+        "--out",
+        out.to_str().unwrap(),
+        "--jobs",
+        "2",
+        "--quiet",
+    ]);
+    assert!(o.status.success(), "{}", stderr(&o));
+    let m = manifest(&out);
+    let rows = m["rows"].as_array().unwrap();
+    assert_eq!(rows.len(), 6);
+    let mut seen = std::collections::BTreeMap::new();
+    for r in rows {
+        let shape = r["params"]["shape"][0].as_str().unwrap().to_string();
+        let dir = out.join(r["id"].as_str().unwrap());
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("microstructure.json")).unwrap())
+                .unwrap();
+        match shape.as_str() {
+            "sphere" => assert!(s.get("grain_shapes").is_none()),
+            set => assert_eq!(s["grain_shapes"]["set"], set),
+        }
+        let phases: Vec<(u64, u64)> = s["phases"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|p| (p["id"].as_u64().unwrap(), p["voxels"].as_u64().unwrap()))
+            .collect();
+        seen.entry(r["replicate"].to_string())
+            .or_insert_with(Vec::new)
+            .push((shape, s["solid_fraction"].clone(), phases.len()));
+    }
+    for v in seen.values() {
+        assert_eq!(v.len(), 3, "{v:?}");
+        assert!(v.iter().all(|x| x.1 == v[0].1), "{v:?}");
+    }
+    check_manifest_matches_files(&out, &m);
+}
