@@ -216,9 +216,21 @@ pub fn estimate_of(job: &Job, plan: &[PhasePlan]) -> Estimate {
         .map(|c| c.count as u64)
         .sum();
     let n = job.lattice.len() as u64;
+    // Real shapes: a 256 KB radius grid per shape of the set (built in about 10 ms) and
+    // the bodies, built per grain (about 3 us per voxel) and cached as z-runs.
+    let (shape_bytes, shape_seconds) = match &job.shapes {
+        Some(g) => {
+            let solid: u64 = plan.iter().map(|p| p.target_voxels).sum();
+            (
+                g.set.len() as u64 * 270_000 + solid * 4,
+                g.set.len() as f64 * 0.01 + solid as f64 * 3e-6,
+            )
+        }
+        None => (0, 0.0),
+    };
     Estimate {
-        peak_bytes: n * 5 + particles * 40 + 12_000_000,
-        seconds: n as f64 * 60e-9 + particles as f64 * 0.3e-6,
+        peak_bytes: n * 5 + particles * 40 + 12_000_000 + shape_bytes,
+        seconds: n as f64 * 60e-9 + particles as f64 * 0.3e-6 + shape_seconds,
         particles,
     }
 }

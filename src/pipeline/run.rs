@@ -747,7 +747,12 @@ pub fn dry_run(o: &GenerateOptions, base: Option<&Path>) -> Result<String> {
         est.peak_bytes as f64 / 1e6,
         est.seconds
     );
-    if o.method != Method::Rsa && o.cof.is_none() {
+    if o.method == Method::Auto && job.shapes.is_some() {
+        let _ = writeln!(
+            s,
+            "method auto: rsa, real shapes (--shape) are placed by RSA: the packing engine takes spheres only in this version"
+        );
+    } else if o.method != Method::Rsa && o.cof.is_none() {
         let m = pack_method(o);
         let method = format!("{:?}", o.method).to_lowercase();
         match pack_method::find_table(

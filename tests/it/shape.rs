@@ -395,6 +395,17 @@ fn generate_shape_option_folder_and_errors() {
         "{}",
         crate::common::stderr(&r)
     );
+    let r = crate::common::cempack(&[
+        "generate",
+        "--shape",
+        "cement140",
+        "--out",
+        &out,
+        "--dry-run",
+    ]);
+    assert!(r.status.success());
+    let text = String::from_utf8_lossy(&r.stdout);
+    assert!(text.contains("method auto: rsa, real shapes"), "{text}");
     // auto places real shapes by RSA and says why
     let r = crate::common::cempack(&[
         "generate",
