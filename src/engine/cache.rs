@@ -10,6 +10,9 @@ use super::shape::{compute_pair, PairEntry, Shape};
 use super::sys::{advise_huge_pages, huge_vec};
 use rustc_hash::FxHashMap;
 
+/// Most distinct shapes of a bed or a cell (the tables per shape pair are `n^2`).
+pub(crate) const MAX_SHAPES: usize = 1024;
+
 /// Dense tables are used for pairs whose offset box has at most this many cells.
 const DENSE_MAX: usize = 1 << 21;
 /// Total dense cells allowed over all pairs (4 bytes each: 64 MB at most).

@@ -95,6 +95,49 @@ pub fn fingerprint(params: &PackParams, spec: &BedSpec) -> String {
     hash[..16].iter().map(|b| format!("{b:02x}")).collect()
 }
 
+/// [`fingerprint`] of a bed that also holds body classes: the same as `fingerprint`
+/// without them, else a digest of the parameters, the bed and every body class (its
+/// runs, nominal diameter and count).
+///
+/// ```
+/// use std::sync::Arc;
+/// use cempack::engine::{checkpoint, BedSpec, BodyClass, PackParams};
+/// use cempack::shape::{Ellipsoid, Rotation};
+/// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
+/// let p = PackParams::default();
+/// assert_eq!(checkpoint::fingerprint_with_bodies(&p, &spec, &[]), checkpoint::fingerprint(&p, &spec));
+/// let body = Arc::new(Ellipsoid { axes: [3.0, 2.0, 1.0] }.body(1.0, &Rotation::identity()));
+/// let one = [BodyClass { body, diameter: 4, count: 8 }];
+/// assert_ne!(checkpoint::fingerprint_with_bodies(&p, &spec, &one), checkpoint::fingerprint(&p, &spec));
+/// ```
+pub fn fingerprint_with_bodies(
+    params: &PackParams,
+    spec: &BedSpec,
+    bodies: &[crate::engine::BodyClass],
+) -> String {
+    use sha2::Digest;
+    if bodies.is_empty() {
+        return fingerprint(params, spec);
+    }
+    let mut h = sha2::Sha256::new();
+    h.update(
+        serde_json::to_string(&(params, spec))
+            .unwrap_or_default()
+            .as_bytes(),
+    );
+    for c in bodies {
+        h.update(format!("body {} {} {}:", c.diameter, c.count, c.body.runs.len()).as_bytes());
+        for r in &c.body.runs {
+            for v in r {
+                h.update(v.to_le_bytes());
+            }
+        }
+    }
+    let hash = h.finalize();
+    hash[..16].iter().map(|b| format!("{b:02x}")).collect()
+}
+
 /// Write `ck` as JSON.
 ///
 /// ```

@@ -293,6 +293,32 @@ pub struct GrainClass {
     pub count: usize,
 }
 
+/// A class of grains of one rigid voxel body of any shape (a real cement grain, an
+/// ellipsoid, a non-convex body): `count` copies of `body`, packed by translations only
+/// (the paper's 26 unit moves; a body never turns). Its reference voxel is the body's
+/// centre voxel. Classes that share a body (one `Arc`, or equal runs) and a diameter are
+/// one shape of the engine (their pair entries are shared).
+///
+/// ```
+/// use std::sync::Arc;
+/// use cempack::engine::BodyClass;
+/// use cempack::shape::{Ellipsoid, Rotation};
+/// let body = Ellipsoid { axes: [4.0, 2.5, 2.0] }.body(1.0, &Rotation::identity());
+/// let class = BodyClass { body: Arc::new(body), diameter: 6, count: 10 };
+/// assert!(class.body.volume > 60);
+/// ```
+#[derive(Debug, Clone, PartialEq)]
+pub struct BodyClass {
+    /// The body (shared: a bed may hold many classes of a few bodies).
+    pub body: std::sync::Arc<crate::shape::Body>,
+    /// Nominal diameter in voxels: the gravity and vibration on the grain (as for a
+    /// sphere of that diameter), the bed's mean diameter and the particle list. For a
+    /// real-shape class, the diameter of the sphere class it stands for.
+    pub diameter: u32,
+    /// Number of grains.
+    pub count: usize,
+}
+
 /// The bed to build: the box and the grains.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct BedSpec {
@@ -338,7 +364,7 @@ impl StopReason {
 pub struct ClassCount {
     /// Nominal diameter in voxels.
     pub diameter: u32,
-    /// Shape size parameter.
+    /// Shape size parameter (0 for a [`BodyClass`]).
     pub size: u32,
     /// Voxels of one grain.
     pub voxels_each: u32,
@@ -442,7 +468,35 @@ impl PackResult {
 
 /// Build the RSA cloud of `spec` and run the engine to the stop rule.
 pub fn run(params: &PackParams, spec: &BedSpec, progress: &dyn Progress) -> Result<PackResult> {
-    let mut bed = Bed::from_rsa(params, spec)?;
+    run_with_bodies(params, spec, &[], progress)
+}
+
+/// [`run`] for a bed that also holds grains of given bodies (`bodies`, beside the
+/// sphere classes of `spec.classes`, which may be empty): the RSA cloud of all of them
+/// and the engine to the stop rule. The grains are placed largest body volume first
+/// (classes of equal volume in the order given: the sphere classes, then `bodies`).
+///
+/// ```
+/// use std::sync::Arc;
+/// use cempack::engine::{self, BedSpec, BodyClass, PackParams};
+/// use cempack::shape::{Ellipsoid, Rotation};
+/// let body = Arc::new(Ellipsoid { axes: [3.5, 2.0, 1.5] }.body(1.0, &Rotation::identity()));
+/// let spec = BedSpec { dims: [24, 24, 60], resolution_um: 1.0,
+///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
+/// let mut params = PackParams::default();
+/// params.stop.max_iterations = 200;
+/// let bodies = [BodyClass { body, diameter: 5, count: 30 }];
+/// let r = engine::run_with_bodies(&params, &spec, &bodies, &cempack::progress::Silent).unwrap();
+/// assert_eq!(r.particles.len(), 30);
+/// assert_eq!(r.classes[0].voxels_each as usize, bodies[0].body.volume);
+/// ```
+pub fn run_with_bodies(
+    params: &PackParams,
+    spec: &BedSpec,
+    bodies: &[BodyClass],
+    progress: &dyn Progress,
+) -> Result<PackResult> {
+    let mut bed = Bed::from_rsa_with_bodies(params, spec, bodies)?;
     bed.run(progress);
     Ok(bed.finish())
 }

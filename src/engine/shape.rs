@@ -1,9 +1,11 @@
 //! Grain shapes in column form and the exact pair tests computed from centre offsets.
 //!
-//! A digitised sphere is stored as one z-interval per (x, y) column of its bounding box
-//! (every column of a digitised sphere is contiguous), for the body and for the body
-//! dilated by its Moore shell. Every pair quantity the engine needs is then an exact
-//! function of the two shapes and the integer offset `d` between their reference voxels:
+//! A shape is any rigid voxel body: a digitised sphere of the grain rules or a given
+//! [`crate::shape::Body`] (a real cement grain, an ellipsoid, a non-convex body). It is
+//! stored as its z-runs per (x, y) column of its bounding box (a column may hold several
+//! runs: non-convex bodies, hollow shells), for the body and for the body dilated by its
+//! Moore shell. Every pair quantity the engine needs is then an exact function of the
+//! two shapes and the integer offset `d` between their reference voxels:
 //!
 //! - a 27-bit mask: bit `i < 26` set when body A moved by `MOVES[i]` overlaps body B,
 //!   bit 26 set when the bodies overlap where they are;
@@ -15,6 +17,8 @@
 //! See `formats/engine.md`.
 
 use crate::grain::{Digitisation, Grain};
+use crate::shape::Body;
+use std::sync::Arc;
 
 /// Bit of the 27-bit mask for a shift (mx, my, mz) in {-1, 0, 1}^3: the index of the
 /// move in [`MOVES`], or 26 for no shift.
@@ -53,11 +57,53 @@ pub(crate) struct PairEntry {
     pub area: [u16; 6],
 }
 
-/// A digitised sphere in column form.
+/// The z-runs `(z0, z1)` (inclusive, ascending, disjoint and not adjacent) of every
+/// column of a box, column `i` holding `runs[start[i]..start[i + 1]]`.
+#[derive(Debug, Clone)]
+struct Columns {
+    start: Vec<u32>,
+    runs: Vec<(i32, i32)>,
+}
+
+impl Columns {
+    /// Columns from per-column lists of runs (each sorted and merged).
+    fn new(per_column: &[Vec<(i32, i32)>]) -> Columns {
+        let mut start = Vec::with_capacity(per_column.len() + 1);
+        let mut runs = Vec::new();
+        start.push(0);
+        for c in per_column {
+            runs.extend_from_slice(c);
+            start.push(u32::try_from(runs.len()).expect("fewer than 2^32 runs"));
+        }
+        Columns { start, runs }
+    }
+
+    #[inline(always)]
+    fn get(&self, i: usize) -> &[(i32, i32)] {
+        &self.runs[self.start[i] as usize..self.start[i + 1] as usize]
+    }
+}
+
+/// Sort `v` by start and merge overlapping or adjacent runs.
+fn merge_runs(v: &mut Vec<(i32, i32)>) {
+    v.sort_unstable();
+    let mut out: Vec<(i32, i32)> = Vec::with_capacity(v.len());
+    for &(a, b) in v.iter() {
+        match out.last_mut() {
+            Some(last) if a <= last.1 + 1 => last.1 = last.1.max(b),
+            _ => out.push((a, b)),
+        }
+    }
+    *v = out;
+}
+
+/// A rigid voxel body in column form: a digitised sphere or a given [`Body`].
 #[derive(Debug, Clone)]
 pub(crate) struct Shape {
-    /// Size parameter of the grain rule.
+    /// Size parameter of the grain rule (0 for a given body).
     pub size: u32,
+    /// The given body (None for a digitised sphere).
+    pub body: Option<Arc<Body>>,
     /// Nominal diameter in voxels.
     pub diameter: u32,
     /// Body voxels.
@@ -68,14 +114,14 @@ pub(crate) struct Shape {
     pub hi: [i32; 3],
     /// Largest |offset| of a body voxel on any axis.
     pub ext: i32,
-    /// Sphere centre relative to the reference voxel (same on every axis).
+    /// Centre relative to the reference voxel (same on every axis; 0 for a body).
     pub centre: f64,
     /// Largest Euclidean distance of a body voxel from the centre.
     pub reach: f64,
     wy: i32,
-    cols: Vec<(i32, i32)>,
+    cols: Columns,
     dwy: i32,
-    dcols: Vec<(i32, i32)>,
+    dcols: Columns,
     /// D2 area with the bottom wall when the body touches it, binned.
     pub floor_area: [u32; 6],
     /// D2 area with the top wall when the body touches it, binned.
@@ -83,8 +129,6 @@ pub(crate) struct Shape {
     /// Body voxels per z offset, from `lo[2]` to `hi[2]`.
     pub slices: Vec<u32>,
 }
-
-const EMPTY: (i32, i32) = (1, 0);
 
 /// Add one voxel at offset `o` from a centre to the 6 bins (1/6 units).
 #[inline]
@@ -102,6 +146,9 @@ pub(crate) fn bin_voxel(o: [f64; 3], bins: &mut [u32; 6]) {
     }
 }
 
+/// Largest |offset| of a body's voxels (the bound of the engine's tables).
+pub(crate) const MAX_BODY_EXT: i32 = 1 << 12;
+
 impl Shape {
     /// Digitise a grain and build its columns.
     pub fn new(rule: Digitisation, size: u32) -> Shape {
@@ -109,45 +156,118 @@ impl Shape {
         let (lo, hi) = (g.lo, g.hi);
         let wy = hi[1] - lo[1] + 1;
         let wx = hi[0] - lo[0] + 1;
-        let mut cols = vec![EMPTY; (wx * wy) as usize];
-        let mut slices = vec![0u32; (hi[2] - lo[2] + 1) as usize];
+        let mut per: Vec<Vec<(i32, i32)>> = vec![Vec::new(); (wx * wy) as usize];
         for o in &g.body {
-            let c = &mut cols[((o[0] - lo[0]) * wy + (o[1] - lo[1])) as usize];
-            if c.0 > c.1 {
-                *c = (o[2], o[2]);
-            } else {
-                c.0 = c.0.min(o[2]);
-                c.1 = c.1.max(o[2]);
-            }
-            slices[(o[2] - lo[2]) as usize] += 1;
+            per[((o[0] - lo[0]) * wy + (o[1] - lo[1])) as usize].push((o[2], o[2]));
         }
-        // Dilated columns: union of the 3x3 neighbour columns grown by one in z. Body
-        // columns are nested intervals around the centre, so the union is an interval.
+        for c in &mut per {
+            merge_runs(c);
+        }
+        Shape::build(size, None, g.diameter(), lo, hi, g.centre[0], per)
+    }
+
+    /// The shape of a given body (reference voxel: the body's centre voxel) with the
+    /// nominal diameter `diameter`. Runs that overlap or touch in a column are merged
+    /// (the volume counts each voxel once). `None` for an empty body or one with an
+    /// offset beyond [`MAX_BODY_EXT`].
+    pub fn from_body(body: Arc<Body>, diameter: u32) -> Option<Shape> {
+        let mut lo = [i32::MAX; 3];
+        let mut hi = [i32::MIN; 3];
+        for &[x, y, z0, len] in &body.runs {
+            if len <= 0 {
+                continue;
+            }
+            let z1 = z0.checked_add(len - 1)?;
+            for (k, (a, b)) in [(x, x), (y, y), (z0, z1)].into_iter().enumerate() {
+                lo[k] = lo[k].min(a);
+                hi[k] = hi[k].max(b);
+            }
+        }
+        if lo[0] > hi[0] || lo.iter().chain(hi.iter()).any(|v| v.abs() > MAX_BODY_EXT) {
+            return None;
+        }
+        let wy = hi[1] - lo[1] + 1;
+        let wx = hi[0] - lo[0] + 1;
+        let mut per: Vec<Vec<(i32, i32)>> = vec![Vec::new(); (wx * wy) as usize];
+        for &[x, y, z0, len] in &body.runs {
+            if len > 0 {
+                per[((x - lo[0]) * wy + (y - lo[1])) as usize].push((z0, z0 + len - 1));
+            }
+        }
+        for c in &mut per {
+            merge_runs(c);
+        }
+        Some(Shape::build(0, Some(body), diameter, lo, hi, 0.0, per))
+    }
+
+    /// True when `self` and `other` are the same class shape: a sphere of the same size
+    /// or the same body (one `Arc` or equal runs) with the same nominal diameter.
+    pub fn same(&self, other: &Shape) -> bool {
+        match (&self.body, &other.body) {
+            (None, None) => self.size == other.size,
+            (Some(a), Some(b)) => {
+                self.diameter == other.diameter && (Arc::ptr_eq(a, b) || self.same_voxels(other))
+            }
+            _ => false,
+        }
+    }
+
+    fn same_voxels(&self, other: &Shape) -> bool {
+        self.lo == other.lo
+            && self.hi == other.hi
+            && self.cols.start == other.cols.start
+            && self.cols.runs == other.cols.runs
+    }
+
+    fn build(
+        size: u32,
+        body: Option<Arc<Body>>,
+        diameter: u32,
+        lo: [i32; 3],
+        hi: [i32; 3],
+        centre: f64,
+        per: Vec<Vec<(i32, i32)>>,
+    ) -> Shape {
+        let wy = hi[1] - lo[1] + 1;
+        let wx = hi[0] - lo[0] + 1;
+        let mut slices = vec![0u32; (hi[2] - lo[2] + 1) as usize];
+        let mut volume = 0u64;
+        let c = centre;
+        let mut r2 = 0.0f64;
+        for (i, col) in per.iter().enumerate() {
+            let x = i as i32 / wy + lo[0];
+            let y = i as i32 % wy + lo[1];
+            for &(z0, z1) in col {
+                volume += (z1 - z0 + 1) as u64;
+                for z in z0..=z1 {
+                    slices[(z - lo[2]) as usize] += 1;
+                }
+                // (z - c)^2 is largest at an end of the run.
+                for z in [z0, z1] {
+                    let (fx, fy, fz) = (x as f64 - c, y as f64 - c, z as f64 - c);
+                    r2 = r2.max(fx * fx + fy * fy + fz * fz);
+                }
+            }
+        }
+        // Dilated columns: union of the 3x3 neighbour columns grown by one in z.
         let dwx = wx + 2;
         let dwy = wy + 2;
-        let mut dcols = vec![EMPTY; (dwx * dwy) as usize];
+        let mut dper: Vec<Vec<(i32, i32)>> = vec![Vec::new(); (dwx * dwy) as usize];
         for x in lo[0] - 1..=hi[0] + 1 {
             for y in lo[1] - 1..=hi[1] + 1 {
-                let mut acc = EMPTY;
+                let acc = &mut dper[((x - lo[0] + 1) * dwy + (y - lo[1] + 1)) as usize];
                 for ux in -1..=1 {
                     for uy in -1..=1 {
                         let (cx, cy) = (x + ux, y + uy);
                         if cx < lo[0] || cx > hi[0] || cy < lo[1] || cy > hi[1] {
                             continue;
                         }
-                        let c = cols[((cx - lo[0]) * wy + (cy - lo[1])) as usize];
-                        if c.0 > c.1 {
-                            continue;
-                        }
-                        if acc.0 > acc.1 {
-                            acc = (c.0 - 1, c.1 + 1);
-                        } else {
-                            acc.0 = acc.0.min(c.0 - 1);
-                            acc.1 = acc.1.max(c.1 + 1);
+                        for &(z0, z1) in &per[((cx - lo[0]) * wy + (cy - lo[1])) as usize] {
+                            acc.push((z0 - 1, z1 + 1));
                         }
                     }
                 }
-                dcols[((x - lo[0] + 1) * dwy + (y - lo[1] + 1)) as usize] = acc;
+                merge_runs(acc);
             }
         }
         let ext = lo
@@ -156,77 +276,65 @@ impl Shape {
             .map(|v| v.abs())
             .max()
             .unwrap_or(0);
-        let c = g.centre[0];
-        let reach = g
-            .body
-            .iter()
-            .map(|o| {
-                let (x, y, z) = (o[0] as f64 - c, o[1] as f64 - c, o[2] as f64 - c);
-                x * x + y * y + z * z
-            })
-            .fold(0.0f64, f64::max)
-            .sqrt();
-        let mut s = Shape {
-            size,
-            diameter: g.diameter(),
-            volume: g.volume() as u32,
-            lo,
-            hi,
-            ext,
-            centre: g.centre[0],
-            reach,
-            wy,
-            cols,
-            dwy,
-            dcols,
-            floor_area: [0; 6],
-            top_area: [0; 6],
-            slices,
-        };
         let (mut fa, mut ta) = ([0u32; 6], [0u32; 6]);
         for x in lo[0] - 1..=hi[0] + 1 {
             for y in lo[1] - 1..=hi[1] + 1 {
-                if let Some((z0, z1)) = s.dcol(x, y) {
-                    let c = s.centre;
-                    if z0 < lo[2] {
-                        bin_voxel([x as f64 - c, y as f64 - c, z0 as f64 - c], &mut fa);
+                let d = &dper[((x - lo[0] + 1) * dwy + (y - lo[1] + 1)) as usize];
+                if let (Some(first), Some(last)) = (d.first(), d.last()) {
+                    if first.0 < lo[2] {
+                        bin_voxel([x as f64 - c, y as f64 - c, first.0 as f64 - c], &mut fa);
                     }
-                    if z1 > hi[2] {
-                        bin_voxel([x as f64 - c, y as f64 - c, z1 as f64 - c], &mut ta);
+                    if last.1 > hi[2] {
+                        bin_voxel([x as f64 - c, y as f64 - c, last.1 as f64 - c], &mut ta);
                     }
                 }
             }
         }
-        s.floor_area = fa;
-        s.top_area = ta;
-        s
+        Shape {
+            size,
+            body,
+            diameter,
+            volume: u32::try_from(volume).expect("a body of fewer than 2^32 voxels"),
+            lo,
+            hi,
+            ext,
+            centre,
+            reach: r2.sqrt(),
+            wy,
+            cols: Columns::new(&per),
+            dwy,
+            dcols: Columns::new(&dper),
+            floor_area: fa,
+            top_area: ta,
+            slices,
+        }
     }
 
-    /// Body column at (x, y) relative to the reference voxel.
+    /// Body runs of column (x, y) relative to the reference voxel (empty outside).
     #[inline]
-    pub fn col(&self, x: i32, y: i32) -> Option<(i32, i32)> {
+    pub fn runs(&self, x: i32, y: i32) -> &[(i32, i32)] {
         if x < self.lo[0] || x > self.hi[0] || y < self.lo[1] || y > self.hi[1] {
-            return None;
+            return &[];
         }
-        let c = self.cols[((x - self.lo[0]) * self.wy + (y - self.lo[1])) as usize];
-        (c.0 <= c.1).then_some(c)
+        self.cols
+            .get(((x - self.lo[0]) * self.wy + (y - self.lo[1])) as usize)
     }
 
-    /// Dilated column at (x, y).
+    /// Dilated runs of column (x, y) (empty outside).
     #[inline]
-    pub fn dcol(&self, x: i32, y: i32) -> Option<(i32, i32)> {
+    pub fn druns(&self, x: i32, y: i32) -> &[(i32, i32)] {
         if x < self.lo[0] - 1 || x > self.hi[0] + 1 || y < self.lo[1] - 1 || y > self.hi[1] + 1 {
-            return None;
+            return &[];
         }
-        let c = self.dcols[((x - self.lo[0] + 1) * self.dwy + (y - self.lo[1] + 1)) as usize];
-        (c.0 <= c.1).then_some(c)
+        self.dcols
+            .get(((x - self.lo[0] + 1) * self.dwy + (y - self.lo[1] + 1)) as usize)
     }
 
-    /// Iterate over body voxel offsets.
+    /// Iterate over body voxel offsets (x, then y, then z ascending).
     pub fn for_each_voxel(&self, mut f: impl FnMut([i32; 3])) {
         for x in self.lo[0]..=self.hi[0] {
             for y in self.lo[1]..=self.hi[1] {
-                if let Some((z0, z1)) = self.col(x, y) {
+                for &(z0, z1) in self.runs(x, y) {
                     for z in z0..=z1 {
                         f([x, y, z]);
                     }
@@ -256,18 +364,21 @@ pub(crate) fn compute_pair(a: &Shape, b: &Shape, d: [i32; 3]) -> PairEntry {
     let y1 = a.hi[1].min(b.hi[1] + d[1] + 1);
     for ax in x0..=x1 {
         for ay in y0..=y1 {
-            let Some((z0, z1)) = a.col(ax, ay) else {
+            let ra = a.runs(ax, ay);
+            if ra.is_empty() {
                 continue;
-            };
+            }
             for mx in -1..=1 {
                 for my in -1..=1 {
-                    let Some((b0, b1)) = b.col(ax + mx - d[0], ay + my - d[1]) else {
-                        continue;
-                    };
-                    let (b0, b1) = (b0 + d[2], b1 + d[2]);
-                    for mz in -1..=1 {
-                        if z0 + mz <= b1 && b0 <= z1 + mz {
-                            mask |= 1 << shift_bit(mx, my, mz);
+                    let rb = b.runs(ax + mx - d[0], ay + my - d[1]);
+                    for &(z0, z1) in ra {
+                        for &(b0, b1) in rb {
+                            let (b0, b1) = (b0 + d[2], b1 + d[2]);
+                            for mz in -1..=1 {
+                                if z0 + mz <= b1 && b0 <= z1 + mz {
+                                    mask |= 1 << shift_bit(mx, my, mz);
+                                }
+                            }
                         }
                     }
                 }
@@ -283,14 +394,19 @@ pub(crate) fn compute_pair(a: &Shape, b: &Shape, d: [i32; 3]) -> PairEntry {
         let y1 = (a.hi[1] + 1).min(b.hi[1] + 1 + d[1]);
         for x in x0..=x1 {
             for y in y0..=y1 {
-                let (Some((p0, p1)), Some((q0, q1))) = (a.dcol(x, y), b.dcol(x - d[0], y - d[1]))
-                else {
-                    continue;
-                };
-                let lo = p0.max(q0 + d[2]);
-                let hi = p1.min(q1 + d[2]);
-                for z in lo..=hi {
-                    bin_voxel([x as f64 - c, y as f64 - c, z as f64 - c], &mut area);
+                let (pa, pb) = (a.druns(x, y), b.druns(x - d[0], y - d[1]));
+                let (mut i, mut j) = (0, 0);
+                while i < pa.len() && j < pb.len() {
+                    let (p0, p1) = pa[i];
+                    let (q0, q1) = (pb[j].0 + d[2], pb[j].1 + d[2]);
+                    for z in p0.max(q0)..=p1.min(q1) {
+                        bin_voxel([x as f64 - c, y as f64 - c, z as f64 - c], &mut area);
+                    }
+                    if p1 < q1 {
+                        i += 1;
+                    } else {
+                        j += 1;
+                    }
                 }
             }
         }

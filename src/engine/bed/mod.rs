@@ -18,12 +18,13 @@ mod slabs;
 mod stop;
 
 pub(in crate::engine) use kernel::{caged, decide_move, force_factor};
+pub(in crate::engine) use setup::body_shape;
 
 use super::cache::PairCache;
 use super::grid::{Grid, Lists};
 use super::random::{shuffle, Noise};
 use super::shape::separation;
-use super::{BedSpec, ClassCount, PackParams, StopReason};
+use super::{BedSpec, BodyClass, ClassCount, PackParams, StopReason};
 use crew::Crew;
 use neighbours::{Nb, SKIN};
 use slabs::{Pace, PAR_MIN};
@@ -106,6 +107,8 @@ impl Diag {
 pub struct Bed {
     params: PackParams,
     spec: BedSpec,
+    /// The body classes beside `spec.classes` (for the checkpoint's fingerprint).
+    bodies: Vec<BodyClass>,
     dims: [i32; 3],
     cache: PairCache,
     grid: Grid,
@@ -193,7 +196,8 @@ impl Bed {
         self.t
     }
 
-    /// Sphere centres in voxel coordinates, in particle order.
+    /// Grain centres in voxel coordinates, in particle order (the sphere centres; a
+    /// given body's centre voxel).
     pub fn centres(&self) -> Vec<[f64; 3]> {
         self.pos
             .iter()

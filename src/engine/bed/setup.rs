@@ -12,7 +12,7 @@ use crate::engine::checkpoint::{self, Checkpoint};
 use crate::engine::grid::{Grid, Lists};
 use crate::engine::random::Noise;
 use crate::engine::shape::{Shape, REST_BIT};
-use crate::engine::{BedSpec, ClassCount, GrainClass, Mode, PackParams};
+use crate::engine::{BedSpec, BodyClass, ClassCount, GrainClass, Mode, PackParams};
 use crate::error::{Error, Result};
 use rand::Rng as _;
 
@@ -30,7 +30,31 @@ impl Bed {
     /// assert_eq!(bed.len(), 10);
     /// ```
     pub fn from_rsa(params: &PackParams, spec: &BedSpec) -> Result<Bed> {
-        let (mut bed, counts) = Bed::empty(params, spec)?;
+        Bed::from_rsa_with_bodies(params, spec, &[])
+    }
+
+    /// [`Bed::from_rsa`] with grains of given bodies beside the sphere classes of
+    /// `spec` (see [`crate::engine::run_with_bodies`]): every grain placed by RSA without
+    /// overlap (exact pair tests of the bodies).
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use cempack::engine::{Bed, BedSpec, BodyClass, GrainClass, PackParams};
+    /// use cempack::shape::{Ellipsoid, Rotation};
+    /// let body = Arc::new(Ellipsoid { axes: [3.0, 2.0, 1.0] }.body(1.0, &Rotation::identity()));
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper,
+    ///     classes: vec![GrainClass { size: 2, count: 5 }] };
+    /// let bodies = [BodyClass { body, diameter: 4, count: 8 }];
+    /// let bed = Bed::from_rsa_with_bodies(&PackParams::default(), &spec, &bodies).unwrap();
+    /// assert_eq!(bed.len(), 13);
+    /// ```
+    pub fn from_rsa_with_bodies(
+        params: &PackParams,
+        spec: &BedSpec,
+        bodies: &[BodyClass],
+    ) -> Result<Bed> {
+        let (mut bed, counts) = Bed::empty(params, spec, bodies)?;
         bed.place_rsa(&counts)?;
         bed.ready();
         Ok(bed)
@@ -60,7 +84,7 @@ impl Bed {
                 None => spec.classes.push(GrainClass { size, count: 1 }),
             }
         }
-        let (mut bed, counts) = Bed::empty(params, &spec)?;
+        let (mut bed, counts) = Bed::empty(params, &spec, &[])?;
         let mut nb = Vec::new();
         for (k, &(size, p)) in grains.iter().enumerate() {
             let s = bed
@@ -150,7 +174,11 @@ impl Bed {
             format: checkpoint::FORMAT.into(),
             version: checkpoint::VERSION,
             engine: crate::engine::engine_id(),
-            fingerprint: checkpoint::fingerprint(&self.params, &self.spec),
+            fingerprint: checkpoint::fingerprint_with_bodies(
+                &self.params,
+                &self.spec,
+                &self.bodies,
+            ),
             seed: self.params.seed,
             iteration: self.t,
             moves: self.moves,
@@ -193,6 +221,36 @@ impl Bed {
     /// assert!(Bed::restore(&other, &spec, &ck).is_err());
     /// ```
     pub fn restore(params: &PackParams, spec: &BedSpec, ck: &Checkpoint) -> Result<Bed> {
+        Bed::restore_with_bodies(params, spec, &[], ck)
+    }
+
+    /// [`Bed::restore`] for a bed made by [`Bed::from_rsa_with_bodies`] (the same body
+    /// classes are given again: the checkpoint's fingerprint covers them).
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use cempack::engine::{Bed, BedSpec, BodyClass, PackParams};
+    /// use cempack::shape::{Ellipsoid, Rotation};
+    /// let body = Arc::new(Ellipsoid { axes: [3.0, 2.0, 1.0] }.body(1.0, &Rotation::identity()));
+    /// let spec = BedSpec { dims: [20, 20, 40], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![] };
+    /// let bodies = [BodyClass { body, diameter: 4, count: 8 }];
+    /// let params = PackParams::default();
+    /// let mut bed = Bed::from_rsa_with_bodies(&params, &spec, &bodies).unwrap();
+    /// bed.step();
+    /// let ck = bed.checkpoint(0.0);
+    /// let mut again = Bed::restore_with_bodies(&params, &spec, &bodies, &ck).unwrap();
+    /// bed.step();
+    /// again.step();
+    /// assert_eq!(bed.centres(), again.centres());
+    /// assert!(Bed::restore(&params, &spec, &ck).is_err());
+    /// ```
+    pub fn restore_with_bodies(
+        params: &PackParams,
+        spec: &BedSpec,
+        bodies: &[BodyClass],
+        ck: &Checkpoint,
+    ) -> Result<Bed> {
         let bad = |m: String| Error::invalid("checkpoint", m);
         let engine = crate::engine::engine_id();
         if ck.engine != engine {
@@ -201,12 +259,12 @@ impl Bed {
                 ck.engine
             )));
         }
-        if ck.fingerprint != checkpoint::fingerprint(params, spec) {
+        if ck.fingerprint != checkpoint::fingerprint_with_bodies(params, spec, bodies) {
             return Err(bad(
                 "of another run (its parameters or bed differ from these)".into(),
             ));
         }
-        let (mut bed, counts) = Bed::empty(params, spec)?;
+        let (mut bed, counts) = Bed::empty(params, spec, bodies)?;
         let total: usize = counts.iter().sum();
         if ck.grains.len() != total {
             return Err(bad(format!(
@@ -306,7 +364,11 @@ impl Bed {
         self.update_horizons(self.workers > 1);
     }
 
-    fn empty(params: &PackParams, spec: &BedSpec) -> Result<(Bed, Vec<usize>)> {
+    fn empty(
+        params: &PackParams,
+        spec: &BedSpec,
+        bodies: &[BodyClass],
+    ) -> Result<(Bed, Vec<usize>)> {
         params.validate()?;
         if spec.dims.iter().any(|&d| d == 0 || d > 1 << 24) {
             return Err(Error::invalid(
@@ -328,6 +390,7 @@ impl Bed {
                 None => classes.push((Shape::new(spec.digitisation, c.size), c.count)),
             }
         }
+        add_body_classes(&mut classes, bodies)?;
         classes.sort_by_key(|c| std::cmp::Reverse(c.0.volume));
         if classes.len() > u16::MAX as usize {
             return Err(Error::invalid(
@@ -374,6 +437,7 @@ impl Bed {
         let mut bed = Bed {
             params: params.clone(),
             spec: spec.clone(),
+            bodies: bodies.to_vec(),
             dims,
             cache: PairCache::new(shapes),
             grid: Grid::new(dims, &exts),
@@ -505,4 +569,49 @@ impl Bed {
         }
         Ok(())
     }
+}
+
+/// The shape of body class `k`, checked.
+pub(in crate::engine) fn body_shape(k: usize, c: &BodyClass) -> Result<Shape> {
+    if c.diameter == 0 {
+        return Err(Error::invalid(
+            "bodies",
+            format!("body class {k}: the nominal diameter must be at least 1 voxel"),
+        ));
+    }
+    Shape::from_body(c.body.clone(), c.diameter).ok_or_else(|| {
+        Error::invalid(
+            "bodies",
+            format!(
+                "body class {k}: the body has no voxel, or one more than {} voxels from its centre",
+                crate::engine::shape::MAX_BODY_EXT
+            ),
+        )
+    })
+}
+
+/// Append the shapes of the body classes to `classes` (one shape per distinct body and
+/// diameter, counts summed), checking them.
+fn add_body_classes(classes: &mut Vec<(Shape, usize)>, bodies: &[BodyClass]) -> Result<()> {
+    for (k, c) in bodies.iter().enumerate() {
+        if c.count == 0 {
+            continue;
+        }
+        let sh = body_shape(k, c)?;
+        match classes.iter_mut().find(|(s, _)| s.same(&sh)) {
+            Some(e) => e.1 += c.count,
+            None => classes.push((sh, c.count)),
+        }
+    }
+    if !bodies.is_empty() && classes.len() > crate::engine::cache::MAX_SHAPES {
+        return Err(Error::invalid(
+            "classes",
+            format!(
+                "{} distinct grain shapes; at most {} are supported (bound the orientations per shape)",
+                classes.len(),
+                crate::engine::cache::MAX_SHAPES
+            ),
+        ));
+    }
+    Ok(())
 }

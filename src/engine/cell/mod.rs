@@ -56,7 +56,7 @@ use super::bed::{caged, decide_move, force_factor};
 use super::cache::PairCache;
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
 use super::shape::{Shape, FACE_BITS, REST_BIT};
-use super::{GrainClass, PackParams};
+use super::{BodyClass, GrainClass, PackParams};
 use crate::error::{Error, Result};
 use crate::grain::{Digitisation, MOVES};
 use crate::image::{ParticleImage, PhaseImage};
@@ -266,6 +266,29 @@ impl Cell {
     /// assert!(cell.check_no_overlap().is_ok());
     /// ```
     pub fn from_rsa(params: &CellParams, spec: &CellSpec) -> Result<Cell> {
+        Cell::from_rsa_with_bodies(params, spec, &[])
+    }
+
+    /// [`Cell::from_rsa`] with grains of given bodies beside the sphere classes of
+    /// `spec`; grains are numbered class by class, the sphere classes first, then the
+    /// body classes in the order given.
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use cempack::engine::{cell::*, BodyClass};
+    /// use cempack::shape::{Ellipsoid, Rotation};
+    /// let body = Arc::new(Ellipsoid { axes: [3.0, 2.0, 1.5] }.body(1.0, &Rotation::identity()));
+    /// let spec = CellSpec { dims: [24, 24, 24], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![], to_jam: false };
+    /// let bodies = [BodyClass { body, diameter: 5, count: 20 }];
+    /// let cell = Cell::from_rsa_with_bodies(&CellParams::default(), &spec, &bodies).unwrap();
+    /// assert!(cell.check_no_overlap().is_ok());
+    /// ```
+    pub fn from_rsa_with_bodies(
+        params: &CellParams,
+        spec: &CellSpec,
+        bodies: &[BodyClass],
+    ) -> Result<Cell> {
         params.contact.validate()?;
         if !(params.start_fraction > 0.0 && params.start_fraction <= 0.5) {
             return Err(Error::invalid(
@@ -293,6 +316,30 @@ impl Cell {
                 }
             };
             shape_of.extend(std::iter::repeat_n(s, c.count));
+        }
+        for (k, c) in bodies.iter().enumerate() {
+            if c.count == 0 {
+                continue;
+            }
+            let sh = super::bed::body_shape(k, c)?;
+            let s = match shapes.iter().position(|s| s.same(&sh)) {
+                Some(s) => s,
+                None => {
+                    shapes.push(sh);
+                    shapes.len() - 1
+                }
+            };
+            shape_of.extend(std::iter::repeat_n(s, c.count));
+        }
+        if !bodies.is_empty() && shapes.len() > super::cache::MAX_SHAPES {
+            return Err(Error::invalid(
+                "classes",
+                format!(
+                    "{} distinct grain shapes; at most {} are supported (bound the orientations per shape)",
+                    shapes.len(),
+                    super::cache::MAX_SHAPES
+                ),
+            ));
         }
         let solid: u64 = shape_of.iter().map(|&s| shapes[s].volume as u64).sum();
         let dims = start_dims(spec.dims, solid, params.start_fraction);
@@ -721,7 +768,33 @@ impl Cell {
 /// Place the grains of `spec` in a start box and compress them: to `spec.dims` (or
 /// until jammed with `spec.to_jam`).
 pub fn run(params: &CellParams, spec: &CellSpec, progress: &dyn Progress) -> Result<CellResult> {
-    let mut cell = Cell::from_rsa(params, spec)?;
+    run_with_bodies(params, spec, &[], progress)
+}
+
+/// [`run`] for a cell that also holds grains of given bodies (beside the sphere classes
+/// of `spec.classes`, which may be empty; see [`Cell::from_rsa_with_bodies`]). Bodies
+/// move by translations only.
+///
+/// ```
+/// use std::sync::Arc;
+/// use cempack::engine::{cell::*, BodyClass};
+/// use cempack::shape::{Ellipsoid, Rotation};
+/// let body = Arc::new(Ellipsoid { axes: [3.0, 2.0, 1.5] }.body(1.0, &Rotation::identity()));
+/// let spec = CellSpec { dims: [24, 24, 24], resolution_um: 1.0,
+///     digitisation: cempack::grain::Digitisation::Paper, classes: vec![], to_jam: false };
+/// let bodies = [BodyClass { body: body.clone(), diameter: 5, count: 20 }];
+/// let r = run_with_bodies(&CellParams::default(), &spec, &bodies, &cempack::progress::Silent).unwrap();
+/// assert_eq!(r.stop, CellStop::Target);
+/// let (img, _) = r.rasterise(&[cempack::phase::C3S; 20]);
+/// assert_eq!(img.voxels.iter().filter(|&&v| v != 0).count(), 20 * body.volume);
+/// ```
+pub fn run_with_bodies(
+    params: &CellParams,
+    spec: &CellSpec,
+    bodies: &[BodyClass],
+    progress: &dyn Progress,
+) -> Result<CellResult> {
+    let mut cell = Cell::from_rsa_with_bodies(params, spec, bodies)?;
     let stop = cell.run((!spec.to_jam).then_some(spec.dims), progress);
     Ok(cell.finish(stop))
 }
