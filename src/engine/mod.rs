@@ -50,6 +50,7 @@ pub mod cell;
 pub mod checkpoint;
 mod grid;
 pub mod measure;
+pub mod pairs;
 mod random;
 mod shape;
 #[allow(unsafe_code)]
@@ -400,6 +401,7 @@ pub struct PackResult {
     /// The phase of every grain.
     pub phase: PhaseId,
     bodies: Vec<(Vec<[i32; 3]>, i32)>,
+    shape_bodies: Vec<Option<std::sync::Arc<crate::shape::Body>>>,
     refs: Vec<([i32; 3], usize)>,
 }
 
@@ -458,6 +460,39 @@ impl PackResult {
             }
         }
         (img, pimg)
+    }
+
+    /// The index in [`PackResult::classes`] of particle `k`'s class (particles are in
+    /// placement order: largest body volume first).
+    ///
+    /// ```
+    /// # use cempack::engine::*;
+    /// # let spec = BedSpec { dims: [20, 20, 30], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Paper, classes: vec![GrainClass { size: 1, count: 4 }, GrainClass { size: 2, count: 3 }] };
+    /// # let mut p = PackParams::default(); p.mode = Mode::Rsa;
+    /// let r = run(&p, &spec, &cempack::progress::Silent).unwrap();
+    /// assert_eq!(r.classes[r.grain_class(0)].size, 2);
+    /// assert_eq!(r.classes[r.grain_class(6)].size, 1);
+    /// ```
+    pub fn grain_class(&self, k: usize) -> usize {
+        self.refs[k].1
+    }
+
+    /// The body of particle `k` when its class is a [`BodyClass`] (the `Arc` given),
+    /// `None` for a sphere.
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use cempack::engine::*;
+    /// use cempack::shape::{Ellipsoid, Rotation};
+    /// let body = Arc::new(Ellipsoid { axes: [3.0, 2.0, 1.0] }.body(1.0, &Rotation::identity()));
+    /// let spec = BedSpec { dims: [20, 20, 30], resolution_um: 1.0, digitisation: cempack::grain::Digitisation::Paper, classes: vec![GrainClass { size: 1, count: 4 }] };
+    /// let mut p = PackParams::default(); p.mode = Mode::Rsa;
+    /// let r = run_with_bodies(&p, &spec, &[BodyClass { body: body.clone(), diameter: 4, count: 2 }], &cempack::progress::Silent).unwrap();
+    /// assert!(Arc::ptr_eq(r.body_of(0).unwrap(), &body));
+    /// assert!(r.body_of(5).is_none());
+    /// ```
+    pub fn body_of(&self, k: usize) -> Option<&std::sync::Arc<crate::shape::Body>> {
+        self.shape_bodies[self.refs[k].1].as_ref()
     }
 
     /// The whole bed cropped at its top ([`PackResult::top`]).

@@ -20,5 +20,6 @@ mod psd;
 mod render;
 mod robust;
 mod shape;
+mod shape_engine;
 mod spheres;
 mod vcctl;

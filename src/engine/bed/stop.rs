@@ -274,6 +274,7 @@ impl Bed {
             resolution_um: self.spec.resolution_um,
             phase: self.params.phase,
             bodies,
+            shape_bodies: self.cache.shapes.iter().map(|s| s.body.clone()).collect(),
             refs: self
                 .pos
                 .iter()

@@ -180,10 +180,31 @@ pub struct CellResult {
     /// Cuts undone because they would have left an overlap (0 in every run so far).
     pub rejected_cuts: u32,
     bodies: Vec<Vec<[i32; 3]>>,
+    shape_bodies: Vec<Option<std::sync::Arc<crate::shape::Body>>>,
     refs: Vec<([i32; 3], usize)>,
 }
 
 impl CellResult {
+    /// The body of grain `k` when its class is a [`BodyClass`] (the `Arc` given, or
+    /// that of an earlier class with the same body), `None` for a sphere.
+    ///
+    /// ```
+    /// use std::sync::Arc;
+    /// use cempack::engine::{cell::*, BodyClass};
+    /// use cempack::shape::{Ellipsoid, Rotation};
+    /// let body = Arc::new(Ellipsoid { axes: [3.0, 2.0, 1.5] }.body(1.0, &Rotation::identity()));
+    /// let spec = CellSpec { dims: [24, 24, 24], resolution_um: 1.0,
+    ///     digitisation: cempack::grain::Digitisation::Paper,
+    ///     classes: vec![cempack::engine::GrainClass { size: 2, count: 3 }], to_jam: false };
+    /// let bodies = [BodyClass { body: body.clone(), diameter: 5, count: 10 }];
+    /// let r = run_with_bodies(&CellParams::default(), &spec, &bodies, &cempack::progress::Silent).unwrap();
+    /// assert!(r.body_of(0).is_none());
+    /// assert!(Arc::ptr_eq(r.body_of(3).unwrap(), &body));
+    /// ```
+    pub fn body_of(&self, k: usize) -> Option<&std::sync::Arc<crate::shape::Body>> {
+        self.shape_bodies[self.refs[k].1].as_ref()
+    }
+
     /// Rasterise the cell into a phase image (grain `k` gets `phases[k]`) and a
     /// particle image (ids as in [`CellResult::particles`]), periodic on every axis.
     ///
@@ -755,6 +776,7 @@ impl Cell {
             moves: self.moves,
             rejected_cuts: self.rejected_cuts,
             bodies,
+            shape_bodies: shapes.iter().map(|s| s.body.clone()).collect(),
             refs: self
                 .pos
                 .iter()
