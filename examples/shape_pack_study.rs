@@ -170,7 +170,7 @@ fn main() {
             jobs.iter()
                 .zip(&results)
                 .filter(|(j, _)| j.0 == cof && j.2 == real)
-                .map(|(_, r)| r.clone().expect("result"))
+                .map(|(_, r)| r.expect("result"))
                 .collect()
         };
         let (s, r) = (pick(false), pick(true));
@@ -193,7 +193,10 @@ fn main() {
             mean(&r, |x| x.3)
         );
     }
-    let stops: Vec<&str> = results.iter().map(|r| r.as_ref().expect("r").0 .1).collect();
+    let stops: Vec<&str> = results
+        .iter()
+        .map(|r| r.as_ref().expect("r").0 .1)
+        .collect();
     println!();
     println!(
         "stops: {:?}; distinct real bodies per run: {:?}; real-shape solid voxels per seed: {:?}; wall {:.0} s (two runs at a time), CPU {:.0} s",

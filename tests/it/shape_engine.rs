@@ -340,9 +340,11 @@ fn walled_bed_of_real_shapes_never_overlaps() {
         digitisation: Digitisation::Genmic,
         classes: vec![],
     };
-    let mut params = PackParams::default();
-    params.cof = 0.7;
-    params.seed = 4;
+    let mut params = PackParams {
+        cof: 0.7,
+        seed: 4,
+        ..Default::default()
+    };
     params.stop.max_iterations = 400;
     let r = engine::run_with_bodies(&params, &spec, &bodies, &Silent).unwrap();
     assert_eq!(r.particles.len(), total);
@@ -523,9 +525,11 @@ fn cell_of_c_shapes_jams_without_overlap() {
         classes: vec![GrainClass { size: 2, count: 20 }],
         to_jam: true,
     };
-    let mut params = CellParams::default();
-    params.patience = 10;
-    params.max_iterations = 3000;
+    let params = CellParams {
+        patience: 10,
+        max_iterations: 3000,
+        ..Default::default()
+    };
     let bodies = [BodyClass {
         body: c.clone(),
         diameter: 6,
