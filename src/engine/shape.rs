@@ -122,6 +122,10 @@ pub(crate) struct Shape {
     cols: Columns,
     dwy: i32,
     dcols: Columns,
+    /// When every body and dilated column holds at most one run (every digitised
+    /// sphere): the run of each column (`EMPTY` for none) of the body and of the dilated
+    /// body, read by the single-run form of the pair tests (`compute_pair_single`).
+    single: Option<(Vec<(i32, i32)>, Vec<(i32, i32)>)>,
     /// D2 area with the bottom wall when the body touches it, binned.
     pub floor_area: [u32; 6],
     /// D2 area with the top wall when the body touches it, binned.
@@ -145,6 +149,9 @@ pub(crate) fn bin_voxel(o: [f64; 3], bins: &mut [u32; 6]) {
         }
     }
 }
+
+/// An empty column of the single-run form.
+const EMPTY: (i32, i32) = (1, 0);
 
 /// Largest |offset| of a body's voxels (the bound of the engine's tables).
 pub(crate) const MAX_BODY_EXT: i32 = 1 << 12;
@@ -290,6 +297,15 @@ impl Shape {
                 }
             }
         }
+        let single =
+            (per.iter().all(|c| c.len() <= 1) && dper.iter().all(|c| c.len() <= 1)).then(|| {
+                let one = |v: &[Vec<(i32, i32)>]| -> Vec<(i32, i32)> {
+                    v.iter()
+                        .map(|c| c.first().copied().unwrap_or(EMPTY))
+                        .collect()
+                };
+                (one(&per), one(&dper))
+            });
         Shape {
             size,
             body,
@@ -304,6 +320,7 @@ impl Shape {
             cols: Columns::new(&per),
             dwy,
             dcols: Columns::new(&dper),
+            single,
             floor_area: fa,
             top_area: ta,
             slices,
@@ -357,6 +374,92 @@ pub(crate) fn separation(a: &Shape, b: &Shape, d: [i32; 3]) -> [i32; 3] {
 
 /// The exact pair entry of B at offset `d` from A.
 pub(crate) fn compute_pair(a: &Shape, b: &Shape, d: [i32; 3]) -> PairEntry {
+    match (&a.single, &b.single) {
+        (Some(sa), Some(sb)) => compute_pair_single(a, sa, b, sb, d),
+        _ => compute_pair_runs(a, b, d),
+    }
+}
+
+/// [`compute_pair`] for two shapes of single-run columns (the same result as
+/// `compute_pair_runs`, about twice as fast: spheres' pair entries cost what they
+/// cost before bodies of several runs per column came in).
+#[inline(never)]
+fn compute_pair_single(
+    a: &Shape,
+    (acols, adcols): &(Vec<(i32, i32)>, Vec<(i32, i32)>),
+    b: &Shape,
+    (bcols, bdcols): &(Vec<(i32, i32)>, Vec<(i32, i32)>),
+    d: [i32; 3],
+) -> PairEntry {
+    let col = |s: &Shape, cols: &[(i32, i32)], x: i32, y: i32| -> Option<(i32, i32)> {
+        if x < s.lo[0] || x > s.hi[0] || y < s.lo[1] || y > s.hi[1] {
+            return None;
+        }
+        let c = cols[((x - s.lo[0]) * s.wy + (y - s.lo[1])) as usize];
+        (c.0 <= c.1).then_some(c)
+    };
+    let dcol = |s: &Shape, cols: &[(i32, i32)], x: i32, y: i32| -> Option<(i32, i32)> {
+        if x < s.lo[0] - 1 || x > s.hi[0] + 1 || y < s.lo[1] - 1 || y > s.hi[1] + 1 {
+            return None;
+        }
+        let c = cols[((x - s.lo[0] + 1) * s.dwy + (y - s.lo[1] + 1)) as usize];
+        (c.0 <= c.1).then_some(c)
+    };
+    let mut mask = 0u32;
+    let x0 = a.lo[0].max(b.lo[0] + d[0] - 1);
+    let x1 = a.hi[0].min(b.hi[0] + d[0] + 1);
+    let y0 = a.lo[1].max(b.lo[1] + d[1] - 1);
+    let y1 = a.hi[1].min(b.hi[1] + d[1] + 1);
+    for ax in x0..=x1 {
+        for ay in y0..=y1 {
+            let Some((z0, z1)) = col(a, acols, ax, ay) else {
+                continue;
+            };
+            for mx in -1..=1 {
+                for my in -1..=1 {
+                    let Some((b0, b1)) = col(b, bcols, ax + mx - d[0], ay + my - d[1]) else {
+                        continue;
+                    };
+                    let (b0, b1) = (b0 + d[2], b1 + d[2]);
+                    for mz in -1..=1 {
+                        if z0 + mz <= b1 && b0 <= z1 + mz {
+                            mask |= 1 << shift_bit(mx, my, mz);
+                        }
+                    }
+                }
+            }
+        }
+    }
+    let mut area = [0u32; 6];
+    if mask & REST_BIT == 0 {
+        let c = a.centre;
+        let x0 = (a.lo[0] - 1).max(b.lo[0] - 1 + d[0]);
+        let x1 = (a.hi[0] + 1).min(b.hi[0] + 1 + d[0]);
+        let y0 = (a.lo[1] - 1).max(b.lo[1] - 1 + d[1]);
+        let y1 = (a.hi[1] + 1).min(b.hi[1] + 1 + d[1]);
+        for x in x0..=x1 {
+            for y in y0..=y1 {
+                let (Some((p0, p1)), Some((q0, q1))) =
+                    (dcol(a, adcols, x, y), dcol(b, bdcols, x - d[0], y - d[1]))
+                else {
+                    continue;
+                };
+                let lo = p0.max(q0 + d[2]);
+                let hi = p1.min(q1 + d[2]);
+                for z in lo..=hi {
+                    bin_voxel([x as f64 - c, y as f64 - c, z as f64 - c], &mut area);
+                }
+            }
+        }
+    }
+    PairEntry {
+        mask,
+        area: area.map(|v| v.min(u16::MAX as u32) as u16),
+    }
+}
+
+/// [`compute_pair`] for any two shapes (columns of several runs).
+fn compute_pair_runs(a: &Shape, b: &Shape, d: [i32; 3]) -> PairEntry {
     let mut mask = 0u32;
     let x0 = a.lo[0].max(b.lo[0] + d[0] - 1);
     let x1 = a.hi[0].min(b.hi[0] + d[0] + 1);
@@ -512,6 +615,33 @@ mod tests {
                             }
                             assert_eq!(e.area, bins.map(|v| v as u16), "area at {d:?}");
                         }
+                    }
+                }
+            }
+        }
+    }
+
+    /// The single-run form of the pair tests gives what the form of several runs gives
+    /// (spheres of both rules, unequal sizes, every offset of the interaction box).
+    #[test]
+    fn single_run_form_agrees_with_the_runs_form() {
+        for (a, b) in [
+            (
+                Shape::new(Digitisation::Paper, 4),
+                Shape::new(Digitisation::Paper, 2),
+            ),
+            (
+                Shape::new(Digitisation::Genmic, 6),
+                Shape::new(Digitisation::Genmic, 5),
+            ),
+        ] {
+            assert!(a.single.is_some() && b.single.is_some());
+            let r = a.ext + b.ext + 3;
+            for dx in -r..=r {
+                for dy in -r..=r {
+                    for dz in -r..=r {
+                        let d = [dx, dy, dz];
+                        assert_eq!(compute_pair(&a, &b, d), compute_pair_runs(&a, &b, d));
                     }
                 }
             }
