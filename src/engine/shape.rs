@@ -125,7 +125,7 @@ pub(crate) struct Shape {
     /// When every body and dilated column holds at most one run (every digitised
     /// sphere): the run of each column (`EMPTY` for none) of the body and of the dilated
     /// body, read by the single-run form of the pair tests (`compute_pair_single`).
-    single: Option<(Vec<(i32, i32)>, Vec<(i32, i32)>)>,
+    single: Option<SingleRuns>,
     /// D2 area with the bottom wall when the body touches it, binned.
     pub floor_area: [u32; 6],
     /// D2 area with the top wall when the body touches it, binned.
@@ -149,6 +149,10 @@ pub(crate) fn bin_voxel(o: [f64; 3], bins: &mut [u32; 6]) {
         }
     }
 }
+
+/// The single-run form of a shape: the run of every body column and of every dilated
+/// column (`EMPTY` for none).
+type SingleRuns = (Vec<(i32, i32)>, Vec<(i32, i32)>);
 
 /// An empty column of the single-run form.
 const EMPTY: (i32, i32) = (1, 0);
@@ -386,9 +390,9 @@ pub(crate) fn compute_pair(a: &Shape, b: &Shape, d: [i32; 3]) -> PairEntry {
 #[inline(never)]
 fn compute_pair_single(
     a: &Shape,
-    (acols, adcols): &(Vec<(i32, i32)>, Vec<(i32, i32)>),
+    (acols, adcols): &SingleRuns,
     b: &Shape,
-    (bcols, bdcols): &(Vec<(i32, i32)>, Vec<(i32, i32)>),
+    (bcols, bdcols): &SingleRuns,
     d: [i32; 3],
 ) -> PairEntry {
     let col = |s: &Shape, cols: &[(i32, i32)], x: i32, y: i32| -> Option<(i32, i32)> {
