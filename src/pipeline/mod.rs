@@ -22,6 +22,6 @@ pub use options::{
     parse_memory, parse_size, GenerateOptions, PsdOptions, DEFAULT_PSD, RENAMED_KEYS,
 };
 pub use run::{
-    available_memory, builtin_cement, cache_dir, dry_run, estimate, generate, job_of, pack_method,
-    Context, Outcome,
+    available_memory, builtin_cement, cache_dir, dry_run, estimate, generate, generate_keeping,
+    job_of, pack_method, Context, Outcome,
 };

@@ -368,6 +368,25 @@ fn check_cemhyd3d_job(o: &GenerateOptions, job: &Job) -> Result<()> {
 /// Run one generation: check the outputs, place (RSA or the engine), distribute the
 /// clinker phases, write the images, exports and summary. Nothing is printed.
 pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
+    generate_keeping(o, ctx, true).map(|(outcome, _)| outcome)
+}
+
+/// [`generate`] that also hands back the images and the particle list (as placed, in
+/// VCCTL numbering); with `write` false nothing is written or locked (no `out` folder,
+/// no exports or pictures) and the summary lists no outputs. The Python bindings call
+/// it.
+///
+/// ```
+/// use cempack::pipeline::{generate_keeping, Context, GenerateOptions};
+/// let o = GenerateOptions { size: "20".into(), method: cempack::generate::Method::Rsa, no_clinker: true, ..Default::default() };
+/// let (outcome, g) = generate_keeping(&o, &Context::new(&cempack::progress::Silent), false).unwrap();
+/// assert!(outcome.outputs.is_empty() && g.placement.phases.voxels.len() == 8000);
+/// ```
+pub fn generate_keeping(
+    o: &GenerateOptions,
+    ctx: &Context<'_>,
+    write: bool,
+) -> Result<(Outcome, Generated)> {
     let start = Instant::now();
     let progress = ctx.progress;
     let job = job_of(o, ctx.base.as_deref())?;
@@ -393,17 +412,25 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     // The folder's lock first: a second run into it is refused here, before any check
     // that the first run's files could change; what a killed run left is tidied.
     out.check_name()?;
-    let set = OutputSet::begin(&out.dir)?;
-    let final_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
-    for &f in &formats {
-        export::check_output_with(f, &final_path(f), o.force, &export_opts)?;
-    }
+    let set = if write {
+        let set = OutputSet::begin(&out.dir)?;
+        let final_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
+        for &f in &formats {
+            export::check_output_with(f, &final_path(f), o.force, &export_opts)?;
+        }
+        out.check()?;
+        Some(set)
+    } else {
+        None
+    };
     let cement = cement_of(o)?;
-    out.check()?;
     // Every file is written into the stage folder and moved into place at the end.
     let final_out = out;
     let out = OutputSpec {
-        dir: set.stage_dir().to_path_buf(),
+        dir: set
+            .as_ref()
+            .map(|s| s.stage_dir().to_path_buf())
+            .unwrap_or_else(|| final_out.dir.clone()),
         ..final_out.clone()
     };
     let export_path = |f: Format| out.dir.join(format!("{}.{}", out.name, f.extension()));
@@ -440,9 +467,11 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         }
         None => None,
     };
-    generate::write_images(&g, &out, o.threads)?;
+    if write {
+        generate::write_images(&g, &out, o.threads)?;
+    }
     let mut exported = Vec::new();
-    for &f in &formats {
+    for &f in formats.iter().filter(|_| write) {
         let files = pool.install(|| {
             if f == Format::Vtp {
                 export::write_particles(
@@ -463,7 +492,7 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
         })?;
         exported.extend(files);
     }
-    if o.render {
+    if o.render && write {
         exported.extend(crate::render::write_pictures(
             &g.placement.phases,
             &out.dir,
@@ -483,6 +512,7 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     let mut paths: Vec<String> = shown
         .paths()
         .iter()
+        .filter(|_| write)
         .map(|p| p.display().to_string())
         .collect();
     for f in &exported {
@@ -493,6 +523,9 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     let mut config = recorded_config(o, &job);
     if let (Some(m), Some(d)) = (config.as_object_mut(), &ctx.record_dir) {
         m.insert("out".into(), d.display().to_string().into());
+    }
+    if let (Some(m), false) = (config.as_object_mut(), write) {
+        m.remove("out");
     }
     let mut summary = generate::summarize_as(
         &g,
@@ -552,13 +585,18 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     }
     summary.method_reason = method_reason;
     summary.packing = packing;
-    generate::write_summary(&out.paths()[3], &summary)?;
-    let record = format!("{}.json", out.name);
-    set.commit(&[record.as_str()])?;
-    Ok(Outcome {
-        summary,
-        outputs: paths,
-    })
+    if let Some(set) = set {
+        generate::write_summary(&out.paths()[3], &summary)?;
+        let record = format!("{}.json", out.name);
+        set.commit(&[record.as_str()])?;
+    }
+    Ok((
+        Outcome {
+            summary,
+            outputs: paths,
+        },
+        g,
+    ))
 }
 
 /// What an on-the-fly calibration runs, in words.

@@ -439,6 +439,8 @@ fn a_long_path_is_named_whole_in_errors() {
     // an existing output named in a refusal
     let img = deep.join("x.img");
     std::fs::write(&img, "x").unwrap();
-    let e = cempack::export::check_writable(&img, false).unwrap_err().to_string();
+    let e = cempack::export::check_writable(&img, false)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains(&img.display().to_string()), "{e}");
 }
