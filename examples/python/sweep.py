@@ -75,7 +75,8 @@ def run_job(job: Mapping[str, Any], keep: str | None = None) -> dict[str, Any]:
 def sweep(jobs: Sequence[Mapping[str, Any]], client: Any, keep: str | None = None) -> list[dict[str, Any]]:
     """Map the jobs over a ``dask.distributed`` client; rows in the plan's order."""
     futures = client.map(run_job, list(jobs), keep=keep, pure=False)
-    return client.gather(futures)
+    rows: list[dict[str, Any]] = client.gather(futures)
+    return rows
 
 
 def write_csv(rows: Sequence[Mapping[str, Any]], path: str) -> None:
@@ -91,7 +92,7 @@ def write_csv(rows: Sequence[Mapping[str, Any]], path: str) -> None:
 def to_frame(rows: Sequence[Mapping[str, Any]]) -> Any:
     """The rows as a pandas DataFrame, or None without pandas."""
     try:
-        import pandas as pd  # type: ignore[import-not-found]
+        import pandas as pd  # type: ignore[import-untyped, import-not-found, unused-ignore]
     except ImportError:
         return None
     return pd.DataFrame(list(rows))

@@ -169,7 +169,7 @@ class Microstructure:
     @property
     def dims(self) -> tuple[int, int, int]:
         """Voxels along x, y, z."""
-        return tuple(self.phases.shape)  # type: ignore[return-value]
+        return tuple(self.phases.shape)
 
     @property
     def resolution_um(self) -> float:
@@ -271,7 +271,7 @@ def _reporter(progress: Progress) -> Any:
         return None
     if progress is True:
         try:
-            import tqdm  # type: ignore[import-not-found]
+            import tqdm  # type: ignore[import-untyped, import-not-found, unused-ignore]
         except ImportError:
             return _Lines()
         return _Tqdm(tqdm.tqdm)

@@ -90,4 +90,7 @@ def surface_fractions(phases: Any, ids: Iterable[int]) -> dict[Phase | int, floa
 def coordination(particle_ids: Any, min_voxels: int = 1) -> dict[str, Any]:
     """Coordination numbers of the particles of a particle-id image (Moore and face
     contacts, histograms, rattlers), as ``cempack analyze`` reports them."""
-    return json.loads(_cempack.coordination(_image(particle_ids, np.uint32, "particle_ids"), int(min_voxels)))
+    result: dict[str, Any] = json.loads(
+        _cempack.coordination(_image(particle_ids, np.uint32, "particle_ids"), int(min_voxels))
+    )
+    return result

@@ -769,6 +769,9 @@ fn porosity_profile<'py>(
     Ok(PyArray1::from_vec(py, p))
 }
 
+/// A curve: (abscissae, values).
+type Curve<'py> = (Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>);
+
 /// Two-point correlation S(r) of a phase set (FFT, periodic): (r in um, S).
 #[pyfunction]
 #[pyo3(signature = (phases, ids, r_max, resolution_um=1.0, threads=1))]
@@ -779,7 +782,7 @@ fn two_point<'py>(
     r_max: usize,
     resolution_um: f64,
     threads: usize,
-) -> PyResult<(Bound<'py, PyArray1<f64>>, Bound<'py, PyArray1<f64>>)> {
+) -> PyResult<Curve<'py>> {
     let img = phase_image(&phases, resolution_um)?;
     let reporter = Reporter::new(None);
     let t = run_released(py, threads, &reporter, |_| {
