@@ -371,7 +371,7 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
     generate_keeping(o, ctx, true).map(|(outcome, _)| outcome)
 }
 
-/// [`generate`] that also hands back the images and the particle list (as placed, in
+/// [`generate()`] that also hands back the images and the particle list (as placed, in
 /// VCCTL numbering); with `write` false nothing is written or locked (no `out` folder,
 /// no exports or pictures) and the summary lists no outputs. The Python bindings call
 /// it.
