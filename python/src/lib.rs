@@ -429,6 +429,10 @@ fn generate<'py>(
         GenerateOptions::validate,
         |f, g, given| f.overridden_by(g, given),
     )?;
+    if !write && (o.export.is_some() || o.render) {
+        let key = if o.render { "render" } else { "export" };
+        return Err(arg_err(key, "writes files beside the image: give out="));
+    }
     let reporter = Reporter::new(progress);
     let (outcome, g) = run_released(py, o.threads, &reporter, |r| {
         let ctx = Context {

@@ -83,3 +83,7 @@ def test_run_errors_and_pack_errors() -> None:
     assert e.value.key == "checkpoint"
     with pytest.raises(cempack.Error):
         cempack.analyze.porosity_profile(np.zeros((2, 2, 2), np.uint8), "w")
+    # Exports and pictures are files: they need out=.
+    with pytest.raises(cempack.Error) as e:
+        cempack.generate(size=20, method="rsa", max_diameter_um=6, export="npy")
+    assert e.value.key == "export" and "out=" in str(e.value)

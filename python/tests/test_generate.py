@@ -106,6 +106,9 @@ def test_out_writes_the_files_and_they_hold_the_arrays(tmp_path: Path) -> None:
     with pytest.raises(cempack.Error, match="force"):
         cempack.generate(**SMALL, out=out, name="p")
     cempack.generate(**SMALL, out=out, name="p", force=True)
+    # Exports go beside the image, as the CLI's.
+    m = cempack.generate(**SMALL, out=out, name="p", force=True, export="npy")
+    assert (out / "p.npy").is_file() and str(out / "p.npy") in m.outputs
 
 
 def test_progress_callback_reports_stages_and_its_exception_stops_the_run(tmp_path: Path) -> None:
