@@ -378,7 +378,7 @@ pub fn generate(o: &GenerateOptions, ctx: &Context<'_>) -> Result<Outcome> {
 ///
 /// ```
 /// use cempack::pipeline::{generate_keeping, Context, GenerateOptions};
-/// let o = GenerateOptions { size: "20".into(), method: cempack::generate::Method::Rsa, no_clinker: true, ..Default::default() };
+/// let o = GenerateOptions { size: "20".into(), max_diameter_um: Some(6.0), method: cempack::generate::Method::Rsa, no_clinker: true, ..Default::default() };
 /// let (outcome, g) = generate_keeping(&o, &Context::new(&cempack::progress::Silent), false).unwrap();
 /// assert!(outcome.outputs.is_empty() && g.placement.phases.voxels.len() == 8000);
 /// ```
