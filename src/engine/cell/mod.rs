@@ -48,6 +48,7 @@
 //! ```
 
 mod cut;
+mod grains;
 mod lists;
 pub mod order;
 mod start;
@@ -55,7 +56,7 @@ mod start;
 use super::bed::{caged, decide_move, force_factor};
 use super::cache::PairCache;
 use super::random::{shuffle, Noise, SLOT_TIE, SLOT_VIBRATION};
-use super::shape::{Shape, FACE_BITS, REST_BIT};
+use super::shape::{FACE_BITS, REST_BIT};
 use super::{BodyClass, GrainClass, PackParams};
 use crate::error::{Error, Result};
 use crate::grain::{Digitisation, MOVES};
@@ -323,45 +324,7 @@ impl Cell {
                 "cut-every and patience must be at least 1",
             ));
         }
-        let mut shapes: Vec<Shape> = Vec::new();
-        let mut shape_of = Vec::new();
-        for c in &spec.classes {
-            if c.count == 0 {
-                continue;
-            }
-            let s = match shapes.iter().position(|s| s.size == c.size) {
-                Some(s) => s,
-                None => {
-                    shapes.push(Shape::new(spec.digitisation, c.size));
-                    shapes.len() - 1
-                }
-            };
-            shape_of.extend(std::iter::repeat_n(s, c.count));
-        }
-        for (k, c) in bodies.iter().enumerate() {
-            if c.count == 0 {
-                continue;
-            }
-            let sh = super::bed::body_shape(k, c)?;
-            let s = match shapes.iter().position(|s| s.same(&sh)) {
-                Some(s) => s,
-                None => {
-                    shapes.push(sh);
-                    shapes.len() - 1
-                }
-            };
-            shape_of.extend(std::iter::repeat_n(s, c.count));
-        }
-        if !bodies.is_empty() && shapes.len() > super::cache::MAX_SHAPES {
-            return Err(Error::invalid(
-                "classes",
-                format!(
-                    "{} distinct grain shapes; at most {} are supported (bound the orientations per shape)",
-                    shapes.len(),
-                    super::cache::MAX_SHAPES
-                ),
-            ));
-        }
+        let (shapes, shape_of) = grains::shapes_of(spec, bodies)?;
         let solid: u64 = shape_of.iter().map(|&s| shapes[s].volume as u64).sum();
         let dims = start_dims(spec.dims, solid, params.start_fraction);
         // No body may meet its own periodic image.
@@ -822,33 +785,4 @@ pub fn run_with_bodies(
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn spec(dims: usize, size: u32, count: usize, to_jam: bool) -> CellSpec {
-        CellSpec {
-            dims: [dims; 3],
-            resolution_um: 1.0,
-            digitisation: Digitisation::Paper,
-            classes: vec![GrainClass { size, count }],
-            to_jam,
-        }
-    }
-
-    /// A cell compressed to its target holds every grain whole, without overlap.
-    #[test]
-    fn compresses_to_the_target_without_overlap() {
-        let sp = spec(30, 3, 100, false);
-        let mut cell = Cell::from_rsa(&CellParams::default(), &sp).unwrap();
-        assert!(cell.dims()[0] > 30);
-        let stop = cell.run(Some(sp.dims), &crate::progress::Silent);
-        assert_eq!(stop, CellStop::Target);
-        cell.check_no_overlap().unwrap();
-        let r = cell.finish(stop);
-        assert_eq!(r.dims, [30; 3]);
-        assert_eq!(r.rejected_cuts, 0);
-        let (img, _) = r.rasterise(&[crate::phase::C3S; 100]);
-        let solid = img.voxels.iter().filter(|&&v| v != 0).count();
-        assert_eq!(solid, 100 * 123);
-    }
-}
+mod tests;
