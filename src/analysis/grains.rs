@@ -67,34 +67,26 @@ impl GrainStats {
     }
 }
 
-/// Faces of the digitised sphere (genmic rule) whose voxel count is nearest to `voxels`.
+/// Faces of the digitised sphere (genmic rule) whose voxel count is nearest to `voxels`:
+/// the diameter is found from the volumes alone, then that one sphere's faces counted.
 fn sphere_faces(voxels: u64) -> u64 {
-    let mut best = (u64::MAX, 6u64);
+    let mut best = (u64::MAX, 1u32);
     for d in 1..=400u32 {
-        let z = ZRuns::new(Digitisation::Genmic, d);
-        let dv = (z.volume as u64).abs_diff(voxels);
-        if dv < best.0 {
-            let set: std::collections::HashSet<[i32; 3]> = z
-                .runs
-                .iter()
-                .flat_map(|&[x, y, z0, n]| (z0..z0 + n).map(move |k| [x, y, k]))
-                .collect();
-            let faces = set
-                .iter()
-                .map(|o| {
-                    crate::grain::FACES
-                        .iter()
-                        .filter(|f| !set.contains(&[o[0] + f[0], o[1] + f[1], o[2] + f[2]]))
-                        .count() as u64
-                })
-                .sum();
-            best = (dv, faces);
+        let v = ZRuns::new(Digitisation::Genmic, d).volume as u64;
+        if v.abs_diff(voxels) < best.0 {
+            best = (v.abs_diff(voxels), d);
         }
-        if z.volume as u64 > voxels {
+        if v > voxels {
             break;
         }
     }
-    best.1
+    let z = ZRuns::new(Digitisation::Genmic, best.1);
+    let offsets = z
+        .runs
+        .iter()
+        .flat_map(|&[x, y, z0, n]| (z0..z0 + n).map(move |k| [x, y, k]))
+        .collect();
+    crate::shape::Body::from_offsets(offsets).surface_faces()
 }
 
 /// Eigenvectors of a symmetric 3x3 matrix (cyclic Jacobi), as rows.
